@@ -1,0 +1,60 @@
+"""The 5-axis action of a JSBSim fighter: throttle, speedbrake, elevator, rudder, aileron.
+
+| index | field      | action range | JSBSim command          | mapping                                  |
+|-------|------------|--------------|-------------------------|------------------------------------------|
+| 0     | throttle   | [-1, 1]      | fcs/throttle-cmd-norm   | (a + 1) / 2 -> [0, 1]; on the f16 model  |
+|       |            |              |                         | 0.5 is military power, 1.0 full burner   |
+| 1     | speedbrake | [-1, 1]      | fcs/speedbrake-cmd-norm | a > 0 -> 1 (open), else 0 (closed): the  |
+|       |            |              |                         | f16 model deploys only at exactly 1      |
+| 2     | elevator   | [-1, 1]      | fcs/elevator-cmd-norm   | a; +1 is full forward stick (nose down), |
+|       |            |              |                         | -1 full aft stick (pull)                 |
+| 3     | rudder     | [-1, 1]      | fcs/rudder-cmd-norm     | a; +1 yaws the nose left (JSBSim sign)   |
+| 4     | aileron    | [-1, 1]      | fcs/aileron-cmd-norm    | a; +1 rolls right                        |
+
+Values outside [-1, 1] are clipped; NaN or infinity raises ``ValueError`` naming the index.
+The elevator command adds to the profile's trimmed pitch-trim command, so a zero action
+(with the trimmed throttle) flies level at the start condition.
+"""
+
+from __future__ import annotations
+
+
+import numpy as np
+
+ACTION_FIELDS: tuple[str, ...] = ("throttle", "speedbrake", "elevator", "rudder", "aileron")
+ACTION_DIM = len(ACTION_FIELDS)
+#: A speedbrake action above this opens the brake fully (the model ignores partial commands).
+SPEEDBRAKE_OPEN_ABOVE = 0.0
+
+
+def validate_action(action: object, who: str = "action") -> np.ndarray:
+    """Return ``action`` as a clipped float64 array of shape (5,), or raise ``ValueError``."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != (ACTION_DIM,):
+        raise ValueError(
+            f"{who} must have shape ({ACTION_DIM},) = {ACTION_FIELDS}, got shape {a.shape}"
+        )
+    if not np.isfinite(a).all():
+        bad = int(np.flatnonzero(~np.isfinite(a))[0])
+        raise ValueError(
+            f"{who}[{bad}] ({ACTION_FIELDS[bad]}) is {a[bad]}: actions must be finite numbers"
+            " in [-1, 1]"
+        )
+    return np.clip(a, -1.0, 1.0)
+
+
+def action_to_controls(a: np.ndarray) -> tuple[float, float, float, float, float]:
+    """Map a validated action to the five JSBSim command values (see the module table)."""
+    throttle, speedbrake, elevator, rudder, aileron = a.tolist()
+    return (
+        0.5 * (throttle + 1.0),
+        1.0 if speedbrake > SPEEDBRAKE_OPEN_ABOVE else 0.0,
+        elevator,
+        rudder,
+        aileron,
+    )
+
+
+def throttle_action(throttle_cmd_norm: float) -> float:
+    """Inverse of the throttle mapping: the action that commands ``throttle_cmd_norm``."""
+    return 2.0 * min(max(throttle_cmd_norm, 0.0), 1.0) - 1.0

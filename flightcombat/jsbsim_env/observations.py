@@ -1,0 +1,168 @@
+"""Observations built from named fields, each clipped to a physical range and normalised.
+
+A field is (name, unit, physical low, physical high, scale, getter). The observation value
+is ``clip(getter(view), low, high) / scale``, so the ``Box`` bounds
+``[low / scale, high / scale]`` are true by construction. Scales are named constants.
+
+Presets:
+
+- ``egocentric`` (default): the target in own body axes, the classic AA/ATA geometry and
+  own flight state. Invariant to where the fight is in the arena and to its heading.
+- ``paper``: the study's 3D state: own and opponent Euler angles, horizontal and vertical
+  speeds, ammunition, and both positions in the arena frame.
+
+:func:`describe_preset` prints the table of a preset (index, field, unit, range).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from gymnasium import spaces
+
+from flightcombat.jsbsim_env.seat import SeatView
+
+# Normalisation scales (chosen so that typical values of a WVR fight land within ~[-1, 1]).
+#: Distances: WVR fights are fought within ~10 km.
+DISTANCE_SCALE_M = 10_000.0
+#: Speeds: ~Mach 1.5 at altitude.
+SPEED_SCALE_MPS = 500.0
+#: Altitude: the top of the combat envelope.
+ALTITUDE_SCALE_M = 10_000.0
+#: Load factor: the F-16's structural limit.
+LOAD_FACTOR_SCALE_G = 9.0
+#: Angle of attack: ~30 deg, the edge of the F-16's alpha limiter.
+ALPHA_SCALE_RAD = 0.5
+#: Unsigned angles (AA, ATA) in [0, pi] map to [0, 1]; signed ones to [-1, 1].
+ANGLE_SCALE_RAD = math.pi
+
+# Physical clip ranges (the Box bounds before scaling).
+#: Farther than any arena the envs build (a 50 km box side).
+MAX_DISTANCE_M = 100_000.0
+#: Far faster than any fighter model flies (relative speeds double it).
+MAX_SPEED_MPS = 1_500.0
+MIN_ALTITUDE_M = -1_000.0
+MAX_ALTITUDE_M = 30_000.0
+MAX_LOAD_FACTOR_G = 30.0
+
+
+@dataclass(frozen=True)
+class Field:
+    name: str
+    unit: str
+    low: float
+    high: float
+    scale: float
+    get: Callable[[SeatView], float]
+
+
+def _wrap_pi(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _horizontal_speed(v_e: float, v_n: float) -> float:
+    return math.hypot(v_e, v_n)
+
+
+_D, _S = MAX_DISTANCE_M, MAX_SPEED_MPS
+
+EGOCENTRIC: tuple[Field, ...] = (
+    Field("target_x_body", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.geometry.rel_position_body_m[0]),
+    Field("target_y_body", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.geometry.rel_position_body_m[1]),
+    Field("target_z_body", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.geometry.rel_position_body_m[2]),
+    Field("target_vx_body", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.geometry.rel_velocity_body_mps[0]),
+    Field("target_vy_body", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.geometry.rel_velocity_body_mps[1]),
+    Field("target_vz_body", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.geometry.rel_velocity_body_mps[2]),
+    Field("range", "m", 0.0, _D, DISTANCE_SCALE_M, lambda v: v.geometry.range_m),
+    Field("aspect_angle", "rad", 0.0, math.pi, ANGLE_SCALE_RAD, lambda v: v.geometry.aa_rad),
+    Field("antenna_train_angle", "rad", 0.0, math.pi, ANGLE_SCALE_RAD, lambda v: v.geometry.ata_rad),
+    Field("closure_rate", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.geometry.closure_mps),
+    Field("airspeed", "m/s", 0.0, _S, SPEED_SCALE_MPS, lambda v: v.own.airspeed_mps),
+    Field("altitude", "m", MIN_ALTITUDE_M, MAX_ALTITUDE_M, ALTITUDE_SCALE_M, lambda v: v.own.altitude_m),
+    Field("vertical_speed", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.own.v_up_mps),
+    Field("alpha", "rad", -math.pi, math.pi, ALPHA_SCALE_RAD, lambda v: v.own.alpha_rad),
+    Field("load_factor", "g", -MAX_LOAD_FACTOR_G, MAX_LOAD_FACTOR_G, LOAD_FACTOR_SCALE_G,
+          lambda v: v.own.load_factor_g),
+    Field("sin_roll", "-", -1.0, 1.0, 1.0, lambda v: math.sin(v.own.roll_rad)),
+    Field("cos_roll", "-", -1.0, 1.0, 1.0, lambda v: math.cos(v.own.roll_rad)),
+    Field("sin_pitch", "-", -1.0, 1.0, 1.0, lambda v: math.sin(v.own.pitch_rad)),
+    Field("cos_pitch", "-", -1.0, 1.0, 1.0, lambda v: math.cos(v.own.pitch_rad)),
+    Field("own_rounds", "fraction", 0.0, 1.0, 1.0, lambda v: v.own_rounds_fraction),
+    Field("own_health", "fraction", 0.0, 1.0, 1.0, lambda v: v.own_health),
+    Field("target_rounds", "fraction", 0.0, 1.0, 1.0, lambda v: v.target_rounds_fraction),
+    Field("target_health", "fraction", 0.0, 1.0, 1.0, lambda v: v.target_health),
+)
+
+PAPER: tuple[Field, ...] = (
+    Field("own_roll", "rad", -math.pi, math.pi, ANGLE_SCALE_RAD, lambda v: _wrap_pi(v.own.roll_rad)),
+    Field("own_pitch", "rad", -0.5 * math.pi, 0.5 * math.pi, ANGLE_SCALE_RAD, lambda v: v.own.pitch_rad),
+    Field("own_heading", "rad", -math.pi, math.pi, ANGLE_SCALE_RAD, lambda v: _wrap_pi(v.own.yaw_rad)),
+    Field("target_roll", "rad", -math.pi, math.pi, ANGLE_SCALE_RAD, lambda v: _wrap_pi(v.target.roll_rad)),
+    Field("target_pitch", "rad", -0.5 * math.pi, 0.5 * math.pi, ANGLE_SCALE_RAD, lambda v: v.target.pitch_rad),
+    Field("target_heading", "rad", -math.pi, math.pi, ANGLE_SCALE_RAD, lambda v: _wrap_pi(v.target.yaw_rad)),
+    Field("own_horizontal_speed", "m/s", 0.0, _S, SPEED_SCALE_MPS,
+          lambda v: _horizontal_speed(v.own.v_east_mps, v.own.v_north_mps)),
+    Field("own_vertical_speed", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.own.v_up_mps),
+    Field("target_horizontal_speed", "m/s", 0.0, _S, SPEED_SCALE_MPS,
+          lambda v: _horizontal_speed(v.target.v_east_mps, v.target.v_north_mps)),
+    Field("target_vertical_speed", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.target.v_up_mps),
+    Field("own_rounds", "fraction", 0.0, 1.0, 1.0, lambda v: v.own_rounds_fraction),
+    Field("own_east", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.own.east_m),
+    Field("own_north", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.own.north_m),
+    Field("own_altitude", "m", MIN_ALTITUDE_M, MAX_ALTITUDE_M, ALTITUDE_SCALE_M, lambda v: v.own.altitude_m),
+    Field("target_east", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.target.east_m),
+    Field("target_north", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.target.north_m),
+    Field("target_altitude", "m", MIN_ALTITUDE_M, MAX_ALTITUDE_M, ALTITUDE_SCALE_M,
+          lambda v: v.target.altitude_m),
+)
+
+PRESETS: dict[str, tuple[Field, ...]] = {"egocentric": EGOCENTRIC, "paper": PAPER}
+
+
+def get_preset(name: str) -> tuple[Field, ...]:
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(
+            f"unknown observation preset {name!r} (available: {', '.join(PRESETS)})"
+        ) from None
+
+
+class ObservationBuilder:
+    """Turns a :class:`SeatView` into a float32 vector for one preset."""
+
+    def __init__(self, preset: str) -> None:
+        self.preset = preset
+        self.fields = get_preset(preset)
+        self.names = tuple(f.name for f in self.fields)
+        self._getters = tuple(f.get for f in self.fields)
+        self._lows = tuple(f.low for f in self.fields)
+        self._highs = tuple(f.high for f in self.fields)
+        self._inv_scales = np.array([1.0 / f.scale for f in self.fields])
+        low = np.array([f.low / f.scale for f in self.fields], dtype=np.float32)
+        high = np.array([f.high / f.scale for f in self.fields], dtype=np.float32)
+        self.space = spaces.Box(low=low, high=high, dtype=np.float32)
+
+    def __call__(self, view: SeatView) -> np.ndarray:
+        raw = [min(max(g(view), lo), hi) for g, lo, hi in zip(self._getters, self._lows, self._highs)]
+        # A NaN survives min/max in some orders; the simulator flags non-finite states and the
+        # engagement ends on them, but the observation must stay inside its Box regardless.
+        obs = np.array(raw) * self._inv_scales
+        if not np.isfinite(obs).all():
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+        return np.clip(obs, self.space.low, self.space.high).astype(np.float32)
+
+
+def describe_preset(name: str) -> str:
+    """A Markdown table of a preset: index, field, unit, physical range, scale, Box range."""
+    lines = ["| index | field | unit | physical range | scale | observation range |",
+             "|---|---|---|---|---|---|"]
+    for i, f in enumerate(get_preset(name)):
+        lines.append(
+            f"| {i} | {f.name} | {f.unit} | [{f.low:g}, {f.high:g}] | {f.scale:g} |"
+            f" [{f.low / f.scale:.4g}, {f.high / f.scale:.4g}] |"
+        )
+    return "\n".join(lines)

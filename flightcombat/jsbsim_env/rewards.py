@@ -1,0 +1,180 @@
+"""Reward terms, composed: the step reward of a seat is the sum of its terms.
+
+Each term is a small class built from its own config table; the default composition is the
+study's AA/ATA reward plus terminal events. Terms see a :class:`SeatView` (after the step) and
+the step's :class:`Outcome` from this seat's point of view.
+
+| term        | default | what it pays                                                    |
+|-------------|---------|-----------------------------------------------------------------|
+| `advantage` | on      | the study: range < 0.1 km: -10; 0.1-2 km with AA < 60 deg and    |
+|             |         | ATA < 30 deg: +1; ATA > 120 deg and AA > 150 deg: -1; else 0     |
+| `events`    | on      | kill +100, killed -100, own crash or limit violation -100         |
+| `posture`   | off     | potential-based shaping ``gamma * phi(s') - phi(s)`` with          |
+|             |         | ``phi = -(AA + ATA) / pi`` (Ng et al. 1999: leaves optima alone)  |
+| `altitude`  | off     | ``-scale * (1 - h / safe_altitude)`` below ``safe_altitude_m``     |
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from flightcombat.config import check_range
+from flightcombat.jsbsim_env.seat import SeatView
+from flightcombat.jsbsim_env.units import DEG_TO_RAD
+
+
+@dataclass(slots=True)
+class SeatOutcome:
+    """How the step ended for one seat (all False while the fight goes on)."""
+
+    killed_target: bool = False
+    was_killed: bool = False
+    #: Own aircraft crashed or left its envelope (floor, over-g, stall, out of arena).
+    own_failure: bool = False
+    target_failure: bool = False
+    done: bool = False
+
+
+class RewardTerm(Protocol):
+    def reset(self, view: SeatView) -> None: ...
+
+    def __call__(self, view: SeatView, outcome: SeatOutcome) -> float: ...
+
+
+@dataclass
+class AdvantageConfig:
+    """The study's AA/ATA reward; angles in degrees, ranges in metres."""
+
+    enabled: bool = True
+    scale: float = 1.0
+    too_close_range_m: float = 100.0
+    too_close_reward: float = -10.0
+    advantage_max_range_m: float = 2000.0
+    advantage_max_aa_deg: float = 60.0
+    advantage_max_ata_deg: float = 30.0
+    advantage_reward: float = 1.0
+    disadvantage_min_ata_deg: float = 120.0
+    disadvantage_min_aa_deg: float = 150.0
+    disadvantage_reward: float = -1.0
+
+
+class AdvantageReward:
+    def __init__(self, cfg: AdvantageConfig) -> None:
+        self.cfg = cfg
+        self._aa_max = cfg.advantage_max_aa_deg * DEG_TO_RAD
+        self._ata_max = cfg.advantage_max_ata_deg * DEG_TO_RAD
+        self._dis_ata = cfg.disadvantage_min_ata_deg * DEG_TO_RAD
+        self._dis_aa = cfg.disadvantage_min_aa_deg * DEG_TO_RAD
+
+    def reset(self, view: SeatView) -> None:
+        pass
+
+    def __call__(self, view: SeatView, outcome: SeatOutcome) -> float:
+        c, g = self.cfg, view.geometry
+        if g.range_m < c.too_close_range_m:
+            r = c.too_close_reward
+        elif g.range_m <= c.advantage_max_range_m and g.aa_rad < self._aa_max and g.ata_rad < self._ata_max:
+            r = c.advantage_reward
+        elif g.ata_rad > self._dis_ata and g.aa_rad > self._dis_aa:
+            r = c.disadvantage_reward
+        else:
+            r = 0.0
+        return c.scale * r
+
+
+@dataclass
+class EventsConfig:
+    enabled: bool = True
+    kill: float = 100.0
+    killed: float = -100.0
+    #: Own crash, floor, over-g, stall or leaving the arena.
+    own_failure: float = -100.0
+    #: The opponent crashing on its own; 0 by default so luck is not rewarded.
+    target_failure: float = 0.0
+
+
+class EventReward:
+    def __init__(self, cfg: EventsConfig) -> None:
+        self.cfg = cfg
+
+    def reset(self, view: SeatView) -> None:
+        pass
+
+    def __call__(self, view: SeatView, outcome: SeatOutcome) -> float:
+        c = self.cfg
+        return (c.kill * outcome.killed_target + c.killed * outcome.was_killed
+                + c.own_failure * outcome.own_failure + c.target_failure * outcome.target_failure)
+
+
+@dataclass
+class PostureConfig:
+    enabled: bool = False
+    scale: float = 1.0
+    #: Must equal the learner's discount for the shaping to be policy-invariant.
+    gamma: float = 0.99
+
+
+class PostureShaping:
+    def __init__(self, cfg: PostureConfig) -> None:
+        self.cfg = cfg
+        self._phi = 0.0
+
+    @staticmethod
+    def potential(view: SeatView) -> float:
+        return -(view.geometry.aa_rad + view.geometry.ata_rad) / math.pi
+
+    def reset(self, view: SeatView) -> None:
+        self._phi = self.potential(view)
+
+    def __call__(self, view: SeatView, outcome: SeatOutcome) -> float:
+        phi = 0.0 if outcome.done else self.potential(view)  # terminal potential is 0
+        r = self.cfg.gamma * phi - self._phi
+        self._phi = phi
+        return self.cfg.scale * r
+
+
+@dataclass
+class AltitudeConfig:
+    enabled: bool = False
+    scale: float = 1.0
+    safe_altitude_m: float = 1500.0
+
+
+class AltitudeSafety:
+    def __init__(self, cfg: AltitudeConfig) -> None:
+        self.cfg = cfg
+
+    def reset(self, view: SeatView) -> None:
+        pass
+
+    def __call__(self, view: SeatView, outcome: SeatOutcome) -> float:
+        h, safe = view.own.altitude_m, self.cfg.safe_altitude_m
+        return -self.cfg.scale * (1.0 - h / safe) if h < safe else 0.0
+
+
+@dataclass
+class RewardConfig:
+    advantage: AdvantageConfig = field(default_factory=AdvantageConfig)
+    events: EventsConfig = field(default_factory=EventsConfig)
+    posture: PostureConfig = field(default_factory=PostureConfig)
+    altitude: AltitudeConfig = field(default_factory=AltitudeConfig)
+
+    def __post_init__(self) -> None:
+        check_range("reward.posture.gamma", self.posture.gamma, 0.0, 1.0)
+        check_range("reward.altitude.safe_altitude_m", self.altitude.safe_altitude_m, 0.0,
+                    30000.0, low_open=True)
+
+
+def build_reward_terms(cfg: RewardConfig) -> list[RewardTerm]:
+    terms: list[RewardTerm] = []
+    if cfg.advantage.enabled:
+        terms.append(AdvantageReward(cfg.advantage))
+    if cfg.events.enabled:
+        terms.append(EventReward(cfg.events))
+    if cfg.posture.enabled:
+        terms.append(PostureShaping(cfg.posture))
+    if cfg.altitude.enabled:
+        terms.append(AltitudeSafety(cfg.altitude))
+    return terms
