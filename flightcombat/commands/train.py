@@ -1,0 +1,169 @@
+"""``flightcombat train --config FILE.toml``: train a policy from a TOML config.
+
+The config's top-level ``trainer`` key picks the trainer (default ``"td3"``); each trainer
+declares the top-level keys it reads, and anything else is an error naming the key. To add a
+trainer, write a ``_run_<name>(doc, args)`` function and add it to :data:`TRAINERS` with its
+keys.
+
+TD3 config (see ``configs/pendulum_td3.toml``)::
+
+    trainer = "td3"
+    env_id = "Pendulum-v1"        # any registered Gymnasium id ("module:id" imports module)
+    [env_kwargs]                  # passed to gymnasium.make
+    [td3]                         # flightcombat.td3.TD3Config
+    [train]                       # flightcombat.td3.TrainConfig
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+#: Name of the copy of the config kept in each run dir (what --resume reads back).
+RUN_CONFIG_NAME = "config.toml"
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "train",
+        help="train a policy (TD3 by default) from a TOML config",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--config", type=Path, help="TOML config; optional with --resume (the run's copy is used)"
+    )
+    p.add_argument(
+        "--resume",
+        type=Path,
+        metavar="RUN_DIR",
+        help="continue the run in RUN_DIR from its last checkpoint",
+    )
+    p.add_argument(
+        "--run-dir", type=Path, help="where the run is written (default: runs/<config name>)"
+    )
+    p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default: cpu)")
+    p.add_argument("--seed", type=int, help="overrides [train] seed")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def load_toml(path: Path) -> dict[str, Any]:
+    import tomllib
+
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such config file")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML ({exc})") from exc
+
+
+def _check_top_level(
+    doc: Mapping[str, Any], allowed: frozenset[str], trainer: str, source: Path
+) -> None:
+    unknown = sorted(set(doc) - allowed - {"trainer"})
+    if unknown:
+        raise ValueError(
+            f"{source}: unknown top-level key {unknown[0]!r} for trainer {trainer!r}; "
+            f"known keys: {', '.join(sorted(allowed | {'trainer'}))}"
+        )
+
+
+def _table(doc: Mapping[str, Any], key: str, source: Path) -> dict[str, Any]:
+    value = doc.get(key, {})
+    if not isinstance(value, dict):
+        raise ValueError(f"{source}: {key} must be a table ([{key}]), got {type(value).__name__}")
+    return dict(value)
+
+
+def _run_td3(
+    doc: dict[str, Any], args: argparse.Namespace, source: Path, run_dir: Path, resume: bool
+) -> int:
+    from flightcombat.td3 import TD3Config, TrainConfig, train
+
+    env_id = doc.get("env_id")
+    if not isinstance(env_id, str) or not env_id:
+        raise ValueError(f"{source}: env_id (a registered Gymnasium id) is required")
+    td3_cfg = TD3Config.from_dict(_table(doc, "td3", source))
+    train_table = _table(doc, "train", source)
+    if args.seed is not None:
+        train_table["seed"] = args.seed
+    if args.no_progress:
+        train_table["progress"] = False
+    train_cfg = TrainConfig.from_dict(train_table)
+
+    import gymnasium as gym
+
+    import flightcombat  # noqa: F401  (registers the package's envs)
+
+    try:
+        gym.spec(env_id)
+    except gym.error.Error as exc:
+        raise ValueError(
+            f"{source}: env_id {env_id!r} is not a registered Gymnasium env ({exc})"
+        ) from exc
+    result = train(
+        env_id,
+        td3_cfg,
+        run_dir,
+        resume=resume,
+        train_config=train_cfg,
+        device=args.device,
+        env_kwargs=_table(doc, "env_kwargs", source),
+        env_name=env_id,
+    )
+    val = "n/a" if result.validation_reward is None else f"{result.validation_reward:.1f}"
+    succ = (
+        ""
+        if result.validation_success_rate is None
+        else f", success {result.validation_success_rate:.0%}"
+    )
+    print(
+        f"{env_id}: {result.steps} steps, {result.episodes} episodes, {result.updates} updates; "
+        f"validation return {val}{succ}; policy {result.policy_path}"
+    )
+    return 0
+
+
+#: trainer name -> (function, top-level keys it reads besides "trainer").
+TRAINERS: dict[str, tuple[Callable[..., int], frozenset[str]]] = {
+    "td3": (_run_td3, frozenset({"env_id", "env_kwargs", "td3", "train"})),
+}
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.config is None and args.resume is None:
+        raise ValueError("give --config FILE.toml, or --resume RUN_DIR")
+    if args.resume is not None and args.run_dir is not None and args.run_dir != args.resume:
+        raise ValueError("--resume RUN_DIR already names the run dir; drop --run-dir")
+    if args.resume is not None:
+        run_dir = args.resume
+        if not run_dir.is_dir():
+            raise FileNotFoundError(f"{run_dir}: no such run dir to resume")
+        source = args.config or run_dir / RUN_CONFIG_NAME
+    else:
+        source = args.config
+        run_dir = args.run_dir or Path("runs") / source.stem
+    doc = load_toml(source)
+    trainer = doc.get("trainer", "td3")
+    if trainer not in TRAINERS:
+        raise ValueError(
+            f"{source}: unknown trainer {trainer!r}; available: {', '.join(sorted(TRAINERS))}"
+        )
+    fn, keys = TRAINERS[trainer]
+    _check_top_level(doc, keys, trainer, source)
+    if args.resume is None:
+        if (run_dir / "checkpoint.pt").exists():
+            raise ValueError(
+                f"{run_dir} already holds a run; use --resume {run_dir} or another --run-dir"
+            )
+        run_dir.mkdir(parents=True, exist_ok=True)
+        if source.resolve() != (run_dir / RUN_CONFIG_NAME).resolve():
+            shutil.copyfile(source, run_dir / RUN_CONFIG_NAME)
+    print(f"{'resuming' if args.resume else 'training'} {trainer} in {run_dir}", file=sys.stderr)
+    return fn(doc, args, source, run_dir, args.resume is not None)

@@ -1,0 +1,382 @@
+"""Actor, twin critics, observation normaliser and the policy file format.
+
+* :class:`Actor` is a deterministic MLP whose ``tanh`` output is scaled to the ``Box`` action
+  bounds. It is usable on its own (behavioural cloning reuses it) and is saved with
+  :func:`save_policy` / loaded with :func:`load_policy` as a numpy-in, numpy-out callable.
+* :class:`TwinCritic` holds both TD3 critics in one module and evaluates them in one batched
+  pass: the first layer of both critics is one matrix product, the deeper layers are one
+  batched product (``baddbmm``) each. The critics see actions normalised to ``[-1, 1]``.
+* :class:`ObsNormaliser` keeps running mean / variance of observations (optional).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+#: Format tag written into every policy file; load_policy refuses anything else.
+POLICY_FORMAT = "flightcombat.td3.policy"
+POLICY_FORMAT_VERSION = 1
+
+#: Normalised observations are clipped to +-this many standard deviations (the value the
+#: HER baselines use); it keeps a rare outlier from saturating the first layer.
+OBS_CLIP_STD = 5.0
+#: Variance floor of the normaliser, so that a constant feature does not divide by zero.
+OBS_VAR_EPS = 1e-8
+
+ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
+_FUNCTIONAL = {"relu": torch.relu, "tanh": torch.tanh, "elu": nn.functional.elu}
+
+
+class PolicyFileError(ValueError):
+    """A policy file is missing, corrupt or does not match what was asked for."""
+
+
+def _as_bound(value: float | Sequence[float] | np.ndarray, act_dim: int, name: str) -> torch.Tensor:
+    arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (act_dim,)).astype(np.float32)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(
+            f"Actor: {name} must be finite (a tanh actor needs a bounded Box), got {arr}"
+        )
+    return torch.as_tensor(arr.copy())
+
+
+class Actor(nn.Module):
+    """Deterministic policy ``obs -> action``: MLP, ``tanh``, then scaled to ``[low, high]``.
+
+    Args:
+        obs_dim: length of the (flat) observation vector.
+        act_dim: length of the action vector.
+        hidden_sizes: widths of the hidden layers, e.g. ``(256, 256)``.
+        action_low, action_high: the ``Box`` bounds (scalars broadcast); must be finite.
+        activation: ``"relu"`` (TD3's), ``"tanh"`` or ``"elu"``.
+
+    ``forward(obs)`` returns actions in env units; :meth:`normalised` returns the ``tanh``
+    output in ``[-1, 1]`` (what the critics and the TD3 noise work in).
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden_sizes: Sequence[int] = (256, 256),
+        action_low: float | Sequence[float] | np.ndarray = -1.0,
+        action_high: float | Sequence[float] | np.ndarray = 1.0,
+        activation: str = "relu",
+    ) -> None:
+        super().__init__()
+        if int(obs_dim) < 1 or int(act_dim) < 1:
+            raise ValueError(f"Actor: obs_dim and act_dim must be >= 1, got {obs_dim}, {act_dim}")
+        if activation not in ACTIVATIONS:
+            raise ValueError(
+                f"Actor: activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}"
+            )
+        hidden_sizes = tuple(int(h) for h in hidden_sizes)
+        if not hidden_sizes or min(hidden_sizes) < 1:
+            raise ValueError(
+                f"Actor: hidden_sizes must be non-empty positive ints, got {hidden_sizes}"
+            )
+        low = _as_bound(action_low, act_dim, "action_low")
+        high = _as_bound(action_high, act_dim, "action_high")
+        if not torch.all(high > low):
+            raise ValueError(f"Actor: action_high must exceed action_low, got {low} / {high}")
+        self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
+        #: What the constructor needs to rebuild this actor (saved in policy files).
+        self.init_kwargs: dict[str, Any] = {
+            "obs_dim": self.obs_dim,
+            "act_dim": self.act_dim,
+            "hidden_sizes": list(hidden_sizes),
+            "action_low": low.tolist(),
+            "action_high": high.tolist(),
+            "activation": activation,
+        }
+        layers: list[nn.Module] = []
+        sizes = (self.obs_dim, *hidden_sizes)
+        for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
+            layers += [nn.Linear(fan_in, fan_out), ACTIVATIONS[activation]()]
+        layers += [nn.Linear(sizes[-1], self.act_dim), nn.Tanh()]
+        self.net = nn.Sequential(*layers)
+        self.register_buffer("action_scale", (high - low) / 2.0)
+        self.register_buffer("action_bias", (high + low) / 2.0)
+
+    @classmethod
+    def from_spaces(cls, observation_space: Any, action_space: Any, **kwargs: Any) -> Actor:
+        """Build from a flat ``Box`` observation space and a ``Box`` action space."""
+        return cls(
+            int(np.prod(observation_space.shape)),
+            int(np.prod(action_space.shape)),
+            action_low=action_space.low,
+            action_high=action_space.high,
+            **kwargs,
+        )
+
+    def normalised(self, obs: torch.Tensor) -> torch.Tensor:
+        """The ``tanh`` output, in ``[-1, 1]``."""
+        return self.net(obs)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        """Actions in env units."""
+        return torch.addcmul(self.action_bias, self.net(obs), self.action_scale)
+
+
+class TwinCritic(nn.Module):
+    """``n_critics`` independent Q-networks ``(obs, action) -> Q`` evaluated in one pass.
+
+    Parameters are stacked on a leading critic axis, so every layer of all critics is one
+    batched product ``(n, B, fan_in) @ (n, fan_in, fan_out)`` (``baddbmm``, bias fused) and
+    activations stay contiguous in ``(n, B, h)``: no transposes, no copies. Initialisation
+    matches ``nn.Linear``'s default, so this module and ``n`` separate critics start from the
+    same distribution.
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden_sizes: Sequence[int] = (256, 256),
+        n_critics: int = 2,
+        activation: str = "relu",
+    ) -> None:
+        super().__init__()
+        if activation not in ACTIVATIONS:
+            raise ValueError(
+                f"TwinCritic: activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}"
+            )
+        hidden_sizes = tuple(int(h) for h in hidden_sizes)
+        if not hidden_sizes or min(hidden_sizes) < 1:
+            raise ValueError(
+                f"TwinCritic: hidden_sizes must be non-empty positive ints, got {hidden_sizes}"
+            )
+        self.obs_dim, self.act_dim, self.n_critics = int(obs_dim), int(act_dim), int(n_critics)
+        self.hidden_sizes = hidden_sizes
+        self.activation = _FUNCTIONAL[activation]
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        sizes = (self.obs_dim + self.act_dim, *hidden_sizes, 1)
+        for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
+            bound = 1.0 / math.sqrt(fan_in)  # nn.Linear's default init
+            self.weights.append(
+                nn.Parameter(torch.empty(n_critics, fan_in, fan_out).uniform_(-bound, bound))
+            )
+            self.biases.append(
+                nn.Parameter(torch.empty(n_critics, 1, fan_out).uniform_(-bound, bound))
+            )
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Q-values of all critics, shape ``(n_critics, B)``; ``action`` normalised to [-1, 1]."""
+        x = torch.cat([obs, action], dim=1)
+        h = x.expand(self.n_critics, *x.shape)  # a view: every critic reads the same rows
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = torch.baddbmm(b, h, w)
+            if i < last:
+                h = self.activation(h)
+        return h.squeeze(-1)
+
+    def q1(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """The first critic only, with its parameters detached, shape ``(B,)``.
+
+        This is what the actor loss needs: gradients reach the action (hence the actor)
+        but no critic weight, so no weight-gradient products are computed for the critic.
+        """
+        h = torch.cat([obs, action], dim=1)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = torch.addmm(b[0].detach(), h, w[0].detach())
+            if i < last:
+                h = self.activation(h)
+        return h.squeeze(-1)
+
+
+class ObsNormaliser:
+    """Running mean and variance of observations (Chan et al.'s parallel update).
+
+    ``normalise`` maps ``x`` to ``clip((x - mean) / std, +-OBS_CLIP_STD)``. Stats are plain
+    lists in :meth:`state_dict` so that they load with ``torch.load(weights_only=True)``.
+    """
+
+    def __init__(self, dim: int) -> None:
+        self.dim = int(dim)
+        self.mean = np.zeros(self.dim, dtype=np.float64)
+        self.var = np.ones(self.dim, dtype=np.float64)
+        self.count = 0.0
+
+    def update(self, x: np.ndarray) -> None:
+        x = np.asarray(x, dtype=np.float64).reshape(-1, self.dim)
+        n = x.shape[0]
+        if n == 0:
+            return
+        b_mean, b_var = x.mean(axis=0), x.var(axis=0)
+        total = self.count + n
+        delta = b_mean - self.mean
+        self.mean = self.mean + delta * (n / total)
+        m2 = self.var * self.count + b_var * n + delta**2 * (self.count * n / total)
+        self.var = m2 / total
+        self.count = total
+
+    def stats(self) -> dict[str, Any]:
+        return {"mean": self.mean.tolist(), "var": self.var.tolist(), "count": float(self.count)}
+
+    state_dict = stats
+
+    def load_state_dict(self, stats: Mapping[str, Any]) -> None:
+        mean = np.asarray(stats["mean"], dtype=np.float64)
+        var = np.asarray(stats["var"], dtype=np.float64)
+        if mean.shape != (self.dim,) or var.shape != (self.dim,):
+            raise ValueError(
+                f"ObsNormaliser: stats have shape {mean.shape}, this normaliser expects ({self.dim},)"
+            )
+        self.mean, self.var, self.count = mean, var, float(stats["count"])
+
+    def torch_params(self, device: torch.device | str) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(mean, 1/std)`` as float32 tensors on ``device``."""
+        inv_std = 1.0 / np.sqrt(np.maximum(self.var, OBS_VAR_EPS))
+        return (
+            torch.as_tensor(self.mean, dtype=torch.float32, device=device),
+            torch.as_tensor(inv_std, dtype=torch.float32, device=device),
+        )
+
+    def normalise_np(self, x: np.ndarray) -> np.ndarray:
+        inv_std = 1.0 / np.sqrt(np.maximum(self.var, OBS_VAR_EPS))
+        return np.clip((x - self.mean) * inv_std, -OBS_CLIP_STD, OBS_CLIP_STD).astype(np.float32)
+
+
+# --------------------------------------------------------------------------------------------
+# Policy files
+# --------------------------------------------------------------------------------------------
+
+
+def save_policy(
+    path: str | os.PathLike[str],
+    actor: Actor,
+    obs_normaliser_stats: Mapping[str, Any] | None = None,
+    metadata: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write ``actor`` (and the observation normaliser's stats, if any) to ``path`` atomically.
+
+    ``metadata`` is any ``torch.load(weights_only=True)``-safe mapping (str, numbers, lists,
+    dicts). The key ``"obs_keys"`` (a list of dict keys) makes the loaded policy accept dict
+    observations, concatenating those keys in that order (how goal envs are flattened).
+    """
+    path = Path(path)
+    payload = {
+        "format": POLICY_FORMAT,
+        "version": POLICY_FORMAT_VERSION,
+        "actor_kwargs": dict(actor.init_kwargs),
+        "state_dict": {k: v.detach().cpu() for k, v in actor.state_dict().items()},
+        "obs_normaliser": dict(obs_normaliser_stats) if obs_normaliser_stats is not None else None,
+        "metadata": dict(metadata or {}),
+    }
+    from flightcombat.td3.checkpoint import atomic_torch_save
+
+    atomic_torch_save(payload, path)
+    return path
+
+
+class Policy:
+    """A loaded policy: ``policy(obs) -> action`` with numpy in and out.
+
+    ``obs`` may be one observation ``(obs_dim,)`` or a batch ``(N, obs_dim)``; with
+    ``metadata["obs_keys"]`` set, also a dict observation (or a dict of batches).
+    """
+
+    def __init__(
+        self,
+        actor: Actor,
+        obs_normaliser_stats: Mapping[str, Any] | None,
+        metadata: Mapping[str, Any],
+        device: str | torch.device = "cpu",
+    ) -> None:
+        self.device = torch.device(device)
+        self.actor = actor.to(self.device).eval()
+        self.metadata = dict(metadata)
+        self.obs_dim, self.act_dim = actor.obs_dim, actor.act_dim
+        self.normaliser: ObsNormaliser | None = None
+        if obs_normaliser_stats is not None:
+            self.normaliser = ObsNormaliser(self.obs_dim)
+            self.normaliser.load_state_dict(obs_normaliser_stats)
+        self.obs_keys: list[str] | None = self.metadata.get("obs_keys")
+
+    def _flatten(self, obs: Any) -> np.ndarray:
+        if isinstance(obs, Mapping):
+            if not self.obs_keys:
+                raise ValueError(
+                    "Policy: got a dict observation but the policy file names no obs_keys"
+                )
+            obs = np.concatenate(
+                [np.asarray(obs[k], dtype=np.float32) for k in self.obs_keys], axis=-1
+            )
+        return np.asarray(obs, dtype=np.float32)
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        x = self._flatten(obs)
+        single = x.ndim == 1
+        x2 = x.reshape(1, -1) if single else x
+        if x2.ndim != 2 or x2.shape[1] != self.obs_dim:
+            raise ValueError(
+                f"Policy: observation of shape {x.shape} does not fit obs_dim={self.obs_dim} "
+                f"(expected ({self.obs_dim},) or (N, {self.obs_dim}))"
+            )
+        if not np.all(np.isfinite(x2)):
+            raise ValueError("Policy: observation contains NaN or inf")
+        if self.normaliser is not None:
+            x2 = self.normaliser.normalise_np(x2)
+        with torch.no_grad():
+            act = self.actor(torch.as_tensor(x2, device=self.device)).cpu().numpy()
+        return act[0] if single else act
+
+
+def load_policy(path: str | os.PathLike[str], device: str | torch.device = "cpu") -> Policy:
+    """Load a policy written by :func:`save_policy`; raises :class:`PolicyFileError` clearly."""
+    path = Path(path)
+    if not path.is_file():
+        raise PolicyFileError(f"{path}: no such policy file")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises several types for truncated / foreign files
+        raise PolicyFileError(
+            f"{path}: not a readable policy file ({type(exc).__name__}: {exc})"
+        ) from exc
+    if not isinstance(payload, dict) or payload.get("format") != POLICY_FORMAT:
+        raise PolicyFileError(f"{path}: not a flightcombat TD3 policy file (format tag missing)")
+    if payload.get("version") != POLICY_FORMAT_VERSION:
+        raise PolicyFileError(
+            f"{path}: policy format version {payload.get('version')}, this code reads {POLICY_FORMAT_VERSION}"
+        )
+    try:
+        actor = Actor(**payload["actor_kwargs"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise PolicyFileError(f"{path}: bad actor description ({exc})") from exc
+    check_state_dict_shapes(actor, payload["state_dict"], f"{path}: actor")
+    actor.load_state_dict(payload["state_dict"])
+    try:
+        return Policy(actor, payload.get("obs_normaliser"), payload.get("metadata") or {}, device)
+    except ValueError as exc:
+        raise PolicyFileError(f"{path}: {exc}") from exc
+
+
+def check_state_dict_shapes(module: nn.Module, state: Mapping[str, Any], what: str) -> None:
+    """Raise ``ValueError`` listing every missing, unexpected or wrongly shaped tensor."""
+    if not isinstance(state, Mapping):
+        raise ValueError(f"{what}: expected a state dict, found {type(state).__name__}")
+    own = module.state_dict()
+    problems = []
+    missing = sorted(set(own) - set(state))
+    unexpected = sorted(set(state) - set(own))
+    if missing:
+        problems.append(f"missing {missing}")
+    if unexpected:
+        problems.append(f"unexpected {unexpected}")
+    for key in sorted(set(own) & set(state)):
+        theirs = tuple(getattr(state[key], "shape", ()))
+        if theirs != tuple(own[key].shape):
+            problems.append(f"{key}: file has {theirs}, this config builds {tuple(own[key].shape)}")
+    if problems:
+        raise ValueError(f"{what} does not match: " + "; ".join(problems))
