@@ -10,6 +10,8 @@ import gymnasium as gym
 #: (id, entry point). Environments enforce their own time limits (no TimeLimit wrapper).
 _ENVS: tuple[tuple[str, str], ...] = (
     ("flightcombat/F16Dogfight-v0", "flightcombat.envs:make_f16_dogfight"),
+    ("flightcombat/DubinsReach-v0", "flightcombat.dubins.envs:DubinsReachEnv"),
+    ("flightcombat/DubinsObstacles-v0", "flightcombat.dubins.envs:DubinsObstaclesEnv"),
 )
 
 
