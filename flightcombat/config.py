@@ -89,7 +89,7 @@ def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
     prefix = f"{where}." if where else ""
     if unknown:
         raise ConfigError(
-            f"unknown key {prefix}{unknown[0]!r}"
+            f"unknown key {prefix + unknown[0]!r}"
             f" (allowed: {', '.join(sorted(fields))})"
         )
     kwargs = {k: _coerce(v, hints[k], f"{prefix}{k}") for k, v in data.items()}

@@ -18,6 +18,8 @@ The elevator command adds to the profile's trimmed pitch-trim command, so a zero
 
 from __future__ import annotations
 
+import math
+
 
 import numpy as np
 
@@ -27,25 +29,40 @@ ACTION_DIM = len(ACTION_FIELDS)
 SPEEDBRAKE_OPEN_ABOVE = 0.0
 
 
-def validate_action(action: object, who: str = "action") -> np.ndarray:
-    """Return ``action`` as a clipped float64 array of shape (5,), or raise ``ValueError``."""
-    a = np.asarray(action, dtype=np.float64)
-    if a.shape != (ACTION_DIM,):
-        raise ValueError(
-            f"{who} must have shape ({ACTION_DIM},) = {ACTION_FIELDS}, got shape {a.shape}"
-        )
-    if not np.isfinite(a).all():
-        bad = int(np.flatnonzero(~np.isfinite(a))[0])
-        raise ValueError(
-            f"{who}[{bad}] ({ACTION_FIELDS[bad]}) is {a[bad]}: actions must be finite numbers"
-            " in [-1, 1]"
-        )
-    return np.clip(a, -1.0, 1.0)
+def validate_action(action: object, who: str = "action") -> tuple[float, ...]:
+    """Return ``action`` as a tuple of 5 floats clipped to [-1, 1], or raise ``ValueError``.
+
+    Pure Python on purpose: for 5 numbers it is ~5x cheaper than numpy, and it runs twice
+    per env step.
+    """
+    if isinstance(action, np.ndarray) and action.dtype.kind == "f":
+        if action.shape != (ACTION_DIM,):
+            raise ValueError(
+                f"{who} must have shape ({ACTION_DIM},) = {ACTION_FIELDS}, got shape {action.shape}"
+            )
+        values = action.tolist()
+    else:
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{who} must be {ACTION_DIM} numbers {ACTION_FIELDS}: {exc}") from exc
+        if a.shape != (ACTION_DIM,):
+            raise ValueError(
+                f"{who} must have shape ({ACTION_DIM},) = {ACTION_FIELDS}, got shape {a.shape}"
+            )
+        values = a.tolist()
+    for i, x in enumerate(values):
+        if not math.isfinite(x):
+            raise ValueError(
+                f"{who}[{i}] ({ACTION_FIELDS[i]}) is {x}: actions must be finite numbers"
+                " in [-1, 1]"
+            )
+    return tuple(-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in values)
 
 
-def action_to_controls(a: np.ndarray) -> tuple[float, float, float, float, float]:
+def action_to_controls(a: tuple[float, ...]) -> tuple[float, float, float, float, float]:
     """Map a validated action to the five JSBSim command values (see the module table)."""
-    throttle, speedbrake, elevator, rudder, aileron = a.tolist()
+    throttle, speedbrake, elevator, rudder, aileron = a
     return (
         0.5 * (throttle + 1.0),
         1.0 if speedbrake > SPEEDBRAKE_OPEN_ABOVE else 0.0,

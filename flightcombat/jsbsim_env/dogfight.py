@@ -136,7 +136,7 @@ class F16DogfightEnv(gym.Env):
         opponent_seed = int(self.np_random.integers(2**31 - 1))
         self.opponent.reset(opponent_seed)
         self._needs_reset = False
-        self._opponent_obs = self.engagement.observation(1)
+        self._opponent_obs = self._observe_opponent()
         return self.engagement.observation(0), self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -144,10 +144,16 @@ class F16DogfightEnv(gym.Env):
             raise RuntimeError("call reset() before step(), and again after an episode ends")
         opp_action = self.opponent.act(self._opponent_obs, self.engagement.views[1])
         out = self.engagement.step(action, opp_action)
-        self._opponent_obs = self.engagement.observation(1)
+        self._opponent_obs = self._observe_opponent()
         self._needs_reset = out.terminated or out.truncated
         return (self.engagement.observation(0), self.engagement.reward(0), out.terminated,
                 out.truncated, self._info())
+
+    def _observe_opponent(self) -> np.ndarray | None:
+        # Scripted pilots read the SeatView only; they say so and skip the vector.
+        if getattr(self.opponent, "uses_observation", True):
+            return self.engagement.observation(1)
+        return None
 
     def _info(self) -> dict:
         info = self.engagement.info(0)

@@ -14,7 +14,7 @@ import numpy as np
 from flightcombat.config import check_range, from_dict
 from flightcombat.jsbsim_env.actions import action_to_controls, validate_action
 from flightcombat.jsbsim_env.geodesy import EnuFrame
-from flightcombat.jsbsim_env.geometry import relative_geometry
+from flightcombat.jsbsim_env.geometry import pair_geometry
 from flightcombat.jsbsim_env.gun import Gun, GunShot
 from flightcombat.jsbsim_env.observations import ObservationBuilder, get_preset
 from flightcombat.jsbsim_env.profiles import AircraftProfile, load_profile
@@ -180,8 +180,7 @@ class Engagement:
         self.step_count += 1
 
         # Guns fire on the geometry at the end of the step, for the step's duration.
-        g_br = relative_geometry(blue.sim.state, red.sim.state)
-        g_rb = relative_geometry(red.sim.state, blue.sim.state)
+        g_br, g_rb = pair_geometry(blue.sim.state, red.sim.state)
         blue.shot = blue.gun.fire(g_br, self.decision_dt_s)
         red.shot = red.gun.fire(g_rb, self.decision_dt_s)
         red.hit, blue.hit = blue.shot.damage > 0.0, red.shot.damage > 0.0
@@ -221,8 +220,7 @@ class Engagement:
         blue, red = self.fighters
         sb, sr = blue.sim.state, red.sim.state
         if g_br is None:
-            g_br = relative_geometry(sb, sr)
-            g_rb = relative_geometry(sr, sb)
+            g_br, g_rb = pair_geometry(sb, sr)
         t = self.step_count * self.decision_dt_s
         self.views = (
             SeatView(sb, sr, g_br, g_rb, blue.profile, red.profile, blue.health, red.health,

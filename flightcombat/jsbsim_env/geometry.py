@@ -44,23 +44,30 @@ class Geometry:
     rel_velocity_body_mps: tuple[float, float, float]
 
 
-def enu_to_body(state: AircraftState, east: float, north: float, up: float
-                ) -> tuple[float, float, float]:
-    """Rotate an ENU vector into the aircraft's body axes (x forward, y right, z down).
-
-    Uses the 3-2-1 (yaw, pitch, roll) Euler sequence from the local NED frame.
-    """
-    n, e, d = north, east, -up
+def body_dcm(state: AircraftState) -> tuple[float, ...]:
+    """Rows of the NED -> body rotation (3-2-1 yaw, pitch, roll Euler sequence), flat."""
     cphi, sphi = math.cos(state.roll_rad), math.sin(state.roll_rad)
     cth, sth = math.cos(state.pitch_rad), math.sin(state.pitch_rad)
     cpsi, spsi = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
-    # Rotate by yaw, then pitch, then roll (DCM rows of NED -> body).
-    x = cth * cpsi * n + cth * spsi * e - sth * d
-    y = ((sphi * sth * cpsi - cphi * spsi) * n + (sphi * sth * spsi + cphi * cpsi) * e
-         + sphi * cth * d)
-    z = ((cphi * sth * cpsi + sphi * spsi) * n + (cphi * sth * spsi - sphi * cpsi) * e
-         + cphi * cth * d)
-    return x, y, z
+    return (
+        cth * cpsi, cth * spsi, -sth,
+        sphi * sth * cpsi - cphi * spsi, sphi * sth * spsi + cphi * cpsi, sphi * cth,
+        cphi * sth * cpsi + sphi * spsi, cphi * sth * spsi - sphi * cpsi, cphi * cth,
+    )
+
+
+def _to_body(m: tuple[float, ...], east: float, north: float, up: float
+             ) -> tuple[float, float, float]:
+    n, e, d = north, east, -up
+    return (m[0] * n + m[1] * e + m[2] * d,
+            m[3] * n + m[4] * e + m[5] * d,
+            m[6] * n + m[7] * e + m[8] * d)
+
+
+def enu_to_body(state: AircraftState, east: float, north: float, up: float
+                ) -> tuple[float, float, float]:
+    """Rotate an ENU vector into the aircraft's body axes (x forward, y right, z down)."""
+    return _to_body(body_dcm(state), east, north, up)
 
 
 def nose_enu(state: AircraftState) -> tuple[float, float, float]:
@@ -70,43 +77,46 @@ def nose_enu(state: AircraftState) -> tuple[float, float, float]:
             math.sin(state.pitch_rad))
 
 
-def _angle(ax: float, ay: float, az: float, an: float, bx: float, by: float, bz: float,
-           bn: float) -> float:
+def _cos_angle(ax: float, ay: float, az: float, an: float, bx: float, by: float, bz: float,
+               bn: float) -> float:
+    """Angle between two vectors given their norms; pi/2 when either is degenerate."""
     if an < _MIN_SPEED_MPS or bn < _MIN_RANGE_M:
         return 0.5 * math.pi
     c = (ax * bx + ay * by + az * bz) / (an * bn)
-    return math.acos(min(1.0, max(-1.0, c)))
+    return math.acos(1.0 if c > 1.0 else (-1.0 if c < -1.0 else c))
 
 
-def relative_geometry(own: AircraftState, target: AircraftState) -> Geometry:
-    """Geometry of ``target`` as seen from ``own`` (see the module docstring)."""
-    rx, ry, rz = target.east_m - own.east_m, target.north_m - own.north_m, target.up_m - own.up_m
-    rng = math.sqrt(rx * rx + ry * ry + rz * rz)
-    vx, vy, vz = (target.v_east_mps - own.v_east_mps, target.v_north_mps - own.v_north_mps,
-                  target.v_up_mps - own.v_up_mps)
-    closure = -(rx * vx + ry * vy + rz * vz) / rng if rng > _MIN_RANGE_M else 0.0
-    ov = (own.v_east_mps, own.v_north_mps, own.v_up_mps)
-    tv = (target.v_east_mps, target.v_north_mps, target.v_up_mps)
-    ov_n = math.sqrt(ov[0] ** 2 + ov[1] ** 2 + ov[2] ** 2)
-    tv_n = math.sqrt(tv[0] ** 2 + tv[1] ** 2 + tv[2] ** 2)
-    ata = _angle(*ov, ov_n, rx, ry, rz, rng)
-    aa = _angle(*tv, tv_n, rx, ry, rz, rng)
-    nx, ny, nz = nose_enu(own)
-    gun = _angle(nx, ny, nz, 1.0, rx, ry, rz, rng)
-    bx, by, bz = enu_to_body(own, rx, ry, rz)
+def _one_way(own: AircraftState, m: tuple[float, ...], rx: float, ry: float, rz: float,
+             rng: float, vx: float, vy: float, vz: float, own_speed: float,
+             target_speed: float, tv: tuple[float, float, float], closure: float) -> Geometry:
+    ata = _cos_angle(own.v_east_mps, own.v_north_mps, own.v_up_mps, own_speed, rx, ry, rz, rng)
+    aa = _cos_angle(tv[0], tv[1], tv[2], target_speed, rx, ry, rz, rng)
+    # The nose is the first row of the DCM, expressed back in ENU (n, e, d) -> (e, n, -d).
+    gun = _cos_angle(m[1], m[0], -m[2], 1.0, rx, ry, rz, rng)
+    bx, by, bz = _to_body(m, rx, ry, rz)
     if rng > _MIN_RANGE_M:
         az = math.atan2(by, bx)
         el = math.atan2(-bz, math.hypot(bx, by))
     else:
         az = el = 0.0
-    return Geometry(
-        range_m=rng,
-        closure_mps=closure,
-        ata_rad=ata,
-        aa_rad=aa,
-        gun_angle_rad=gun,
-        los_azimuth_rad=az,
-        los_elevation_rad=el,
-        rel_position_body_m=(bx, by, bz),
-        rel_velocity_body_mps=enu_to_body(own, vx, vy, vz),
-    )
+    return Geometry(rng, closure, ata, aa, gun, az, el, (bx, by, bz), _to_body(m, vx, vy, vz))
+
+
+def pair_geometry(a: AircraftState, b: AircraftState) -> tuple[Geometry, Geometry]:
+    """(b seen from a, a seen from b), sharing the work both directions have in common."""
+    rx, ry, rz = b.east_m - a.east_m, b.north_m - a.north_m, b.up_m - a.up_m
+    rng = math.sqrt(rx * rx + ry * ry + rz * rz)
+    vx, vy, vz = b.v_east_mps - a.v_east_mps, b.v_north_mps - a.v_north_mps, b.v_up_mps - a.v_up_mps
+    closure = -(rx * vx + ry * vy + rz * vz) / rng if rng > _MIN_RANGE_M else 0.0
+    va = (a.v_east_mps, a.v_north_mps, a.v_up_mps)
+    vb = (b.v_east_mps, b.v_north_mps, b.v_up_mps)
+    sa = math.sqrt(va[0] * va[0] + va[1] * va[1] + va[2] * va[2])
+    sb = math.sqrt(vb[0] * vb[0] + vb[1] * vb[1] + vb[2] * vb[2])
+    g_ab = _one_way(a, body_dcm(a), rx, ry, rz, rng, vx, vy, vz, sa, sb, vb, closure)
+    g_ba = _one_way(b, body_dcm(b), -rx, -ry, -rz, rng, -vx, -vy, -vz, sb, sa, va, closure)
+    return g_ab, g_ba
+
+
+def relative_geometry(own: AircraftState, target: AircraftState) -> Geometry:
+    """Geometry of ``target`` as seen from ``own`` (see the module docstring)."""
+    return pair_geometry(own, target)[0]

@@ -139,21 +139,24 @@ class ObservationBuilder:
         self.fields = get_preset(preset)
         self.names = tuple(f.name for f in self.fields)
         self._getters = tuple(f.get for f in self.fields)
-        self._lows = tuple(f.low for f in self.fields)
-        self._highs = tuple(f.high for f in self.fields)
+        self._lows_arr = np.array([f.low for f in self.fields])
+        self._highs_arr = np.array([f.high for f in self.fields])
         self._inv_scales = np.array([1.0 / f.scale for f in self.fields])
         low = np.array([f.low / f.scale for f in self.fields], dtype=np.float32)
         high = np.array([f.high / f.scale for f in self.fields], dtype=np.float32)
         self.space = spaces.Box(low=low, high=high, dtype=np.float32)
 
     def __call__(self, view: SeatView) -> np.ndarray:
-        raw = [min(max(g(view), lo), hi) for g, lo, hi in zip(self._getters, self._lows, self._highs)]
-        # A NaN survives min/max in some orders; the simulator flags non-finite states and the
-        # engagement ends on them, but the observation must stay inside its Box regardless.
-        obs = np.array(raw) * self._inv_scales
-        if not np.isfinite(obs).all():
-            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
-        return np.clip(obs, self.space.low, self.space.high).astype(np.float32)
+        raw = np.array([g(view) for g in self._getters])
+        # ufuncs straight, not np.clip's Python wrapper: this runs twice per env step.
+        np.maximum(raw, self._lows_arr, out=raw)
+        np.minimum(raw, self._highs_arr, out=raw)
+        np.multiply(raw, self._inv_scales, out=raw)
+        if not math.isfinite(raw.sum()):
+            # The simulator flags a non-finite state and the engagement ends on it, but the
+            # observation must stay inside its Box regardless.
+            raw = np.nan_to_num(raw, nan=0.0, posinf=0.0, neginf=0.0)
+        return raw.astype(np.float32)
 
 
 def describe_preset(name: str) -> str:

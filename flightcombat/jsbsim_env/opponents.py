@@ -23,7 +23,11 @@ from flightcombat.jsbsim_env.units import DEG_TO_RAD, STANDARD_GRAVITY_MPS2
 
 @runtime_checkable
 class Opponent(Protocol):
-    """Flies one seat. ``reset`` is called at every env reset with a derived seed."""
+    """Flies one seat. ``reset`` is called at every env reset with a derived seed.
+
+    An opponent that reads only the ``SeatView`` may set ``uses_observation = False``; the
+    env then skips building its observation vector and passes ``None``.
+    """
 
     def reset(self, seed: int | None = None) -> None: ...
 
@@ -61,6 +65,7 @@ class StraightOpponent:
     the easiest target, and the first rung of the opponent curriculum."""
 
     name = "straight"
+    uses_observation = False
 
     def __init__(self) -> None:
         self._altitude_m: float | None = None
@@ -82,6 +87,7 @@ class LevelTurnOpponent:
     back on purpose."""
 
     name = "level_turn"
+    uses_observation = False
 
     def __init__(self, bank_deg: float = 60.0, throttle_cmd_norm: float = 0.5) -> None:
         if not 0.0 < bank_deg < 85.0:

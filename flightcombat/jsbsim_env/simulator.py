@@ -63,7 +63,6 @@ _STATE_PROPERTIES = (
 )
 
 _CONTROL_PROPERTIES = (
-    "fcs/throttle-cmd-norm",
     "fcs/speedbrake-cmd-norm",
     "fcs/elevator-cmd-norm",
     "fcs/rudder-cmd-norm",
@@ -146,8 +145,13 @@ class TrimTable:
     500 m in a minute.
     """
 
-    def __init__(self, profile: AircraftProfile, frame: EnuFrame) -> None:
+    def __init__(self, profile: AircraftProfile, frame: EnuFrame, sim_rate_hz: float) -> None:
         self._profile = profile
+        self._sim_rate_hz = sim_rate_hz
+        # Solved on an executive of its own: a trim leaves state behind (FCS and integrator
+        # history) that a reset does not clear, and a fight must not depend on which
+        # simulator happened to solve which node first.
+        self._fdm: jsbsim.FGFDMExec | None = None
         self._frame = frame
         env = profile.envelope
         self.altitude_origin_m = env.altitude_min_m
@@ -156,11 +160,13 @@ class TrimTable:
         self.speed_step_mps = env.trim_speed_step_mps
         self.nodes: dict[tuple[int, int], tuple[float, float, float, float]] = {}
 
-    def _node(self, fdm: jsbsim.FGFDMExec, i: int, j: int) -> tuple[float, float, float, float]:
+    def _node(self, i: int, j: int) -> tuple[float, float, float, float]:
         values = self.nodes.get((i, j))
         if values is None:
+            if self._fdm is None:
+                self._fdm = _load_executive(self._profile, 1.0 / self._sim_rate_hz)
             values = self.nodes[(i, j)] = self._solve(
-                fdm,
+                self._fdm,
                 self.altitude_origin_m + i * self.altitude_step_m,
                 self.speed_origin_mps + j * self.speed_step_mps,
             )
@@ -195,23 +201,54 @@ class TrimTable:
             fdm["attitude/phi-rad"],
         )
 
-    def lookup(self, fdm: jsbsim.FGFDMExec, altitude_m: float, speed_mps: float
-               ) -> tuple[float, float, float, float]:
-        """(alpha_rad, throttle_cmd, pitch_trim_cmd, roll_rad) for level flight.
-
-        A node not solved yet is solved with ``fdm``, which is left in an arbitrary state:
-        only call this from a reset of that executive, before its initial conditions go in.
-        """
+    def lookup(self, altitude_m: float, speed_mps: float) -> tuple[float, float, float, float]:
+        """(alpha_rad, throttle_cmd, pitch_trim_cmd, roll_rad) for level flight."""
         x = (altitude_m - self.altitude_origin_m) / self.altitude_step_m
         y = (speed_mps - self.speed_origin_mps) / self.speed_step_mps
         i, j = math.floor(x), math.floor(y)
         fx, fy = x - i, y - j
-        v00, v01 = self._node(fdm, i, j), self._node(fdm, i, j + 1)
-        v10, v11 = self._node(fdm, i + 1, j), self._node(fdm, i + 1, j + 1)
+        v00, v01 = self._node(i, j), self._node(i, j + 1)
+        v10, v11 = self._node(i + 1, j), self._node(i + 1, j + 1)
         w00, w01, w10, w11 = (1 - fx) * (1 - fy), (1 - fx) * fy, fx * (1 - fy), fx * fy
         return tuple(  # type: ignore[return-value]
             w00 * a + w01 * b + w10 * c + w11 * d for a, b, c, d in zip(v00, v01, v10, v11)
         )
+
+
+#: Written before every reset's initial conditions, so that they never depend on the last ones.
+_CANONICAL_IC = (
+    ("ic/vw-mag-fps", 0.0),
+    ("ic/vw-dir-deg", 0.0),
+    ("ic/lat-geod-rad", 0.0),
+    ("ic/long-gc-rad", 0.0),
+    ("ic/h-sl-ft", 0.0),
+    ("ic/phi-rad", 0.0),
+    ("ic/theta-rad", 0.0),
+    ("ic/psi-true-rad", 0.0),
+    ("ic/u-fps", 0.0),
+    ("ic/v-fps", 0.0),
+    ("ic/w-fps", 0.0),
+)
+
+
+def _load_executive(profile: AircraftProfile, dt_s: float) -> jsbsim.FGFDMExec:
+    fdm = jsbsim.FGFDMExec(None)
+    fdm.set_debug_level(0)
+    fdm.disable_output()
+    try:
+        loaded = fdm.load_model(profile.jsbsim_model)
+    except Exception as exc:  # JSBSim raises BaseError subclasses with the reason
+        loaded, reason = False, f": {exc}"
+    else:
+        reason = ""
+    if not loaded:
+        raise ValueError(
+            f"JSBSim could not load model {profile.jsbsim_model!r}{reason}"
+            f" (profile {profile.source or profile.name}); use a model shipped in"
+            f" {os.path.join(fdm.get_root_dir(), 'aircraft')}"
+        )
+    fdm.set_dt(dt_s)
+    return fdm
 
 
 #: Trim tables are shared by the simulators of a process, per (model, envelope, rate, origin).
@@ -232,23 +269,7 @@ class Simulator:
         self.profile = profile
         self.frame = frame
         self.dt_s = 1.0 / sim_rate_hz
-        fdm = jsbsim.FGFDMExec(None)
-        fdm.set_debug_level(0)
-        fdm.disable_output()
-        try:
-            loaded = fdm.load_model(profile.jsbsim_model)
-        except Exception as exc:
-            loaded = False
-            reason = f": {exc}"
-        else:
-            reason = ""
-        if not loaded:
-            raise ValueError(
-                f"JSBSim could not load model {profile.jsbsim_model!r}{reason}"
-                f" (profile {profile.source or profile.name}); use a model shipped in"
-                f" {os.path.join(fdm.get_root_dir(), 'aircraft')}"
-            )
-        fdm.set_dt(self.dt_s)
+        fdm = _load_executive(profile, self.dt_s)
         self._fdm = fdm
         manager = fdm.get_property_manager()
 
@@ -260,10 +281,17 @@ class Simulator:
 
         self._state_getters = tuple(node(p).get_double_value for p in _STATE_PROPERTIES)
         self._control_setters = tuple(node(p).set_double_value for p in _CONTROL_PROPERTIES)
+        # Multi-engine models (the f15 has two) have one throttle per engine; the reset
+        # zeroes them all, so one command drives every engine.
+        n_engines = fdm.get_propulsion().get_num_engines()
+        self._throttle_setters = tuple(
+            node(f"fcs/throttle-cmd-norm[{i}]").set_double_value for i in range(n_engines)
+        )
         self._pitch_trim_setter = node("fcs/pitch-trim-cmd-norm").set_double_value
         self._speedbrake_pos = node("fcs/speedbrake-pos-norm").get_double_value
         self._throttle_pos = node("fcs/throttle-pos-norm").get_double_value
         self._run = fdm.run
+        self._has_gear_control = manager.get_node("fcs/gear-control", False) is not None
         self._trim_throttle = 0.0
         self._trim_pitch = 0.0
         self.state = AircraftState()
@@ -273,8 +301,13 @@ class Simulator:
                    frame.lon0_rad)
             table = _TRIM_CACHE.get(key)
             if table is None:
-                table = _TRIM_CACHE[key] = TrimTable(profile, frame)
+                table = _TRIM_CACHE[key] = TrimTable(profile, frame, sim_rate_hz)
             self.trim_table = table
+        # The very first reset of an executive differs (at round-off) from every later one:
+        # fly a warm-up reset so that the first real one is like all the others.
+        env = profile.envelope
+        self.reset(InitialCondition(0.0, 0.0, env.altitude_min_m, 0.0, env.speed_min_mps))
+        self.run(1)
 
     # -- reset --------------------------------------------------------------------------
     def reset(self, ic: InitialCondition) -> AircraftState:
@@ -286,29 +319,59 @@ class Simulator:
         alpha_rad, throttle, pitch_trim, roll_trim = 0.0, 0.0, 0.0, 0.0
         if self.trim_table is not None:
             alpha_rad, throttle, pitch_trim, roll_trim = self.trim_table.lookup(
-                fdm, ic.altitude_m, ic.speed_mps
+                ic.altitude_m, ic.speed_mps
             )
-        fdm["ic/lat-geod-rad"] = lat
-        fdm["ic/long-gc-rad"] = lon
-        fdm["ic/h-sl-ft"] = ic.altitude_m * M_TO_FT
-        fdm["ic/vt-fps"] = ic.speed_mps * M_TO_FT
-        fdm["ic/alpha-rad"] = alpha_rad
-        fdm["ic/beta-rad"] = 0.0
-        fdm["ic/gamma-rad"] = 0.0
-        fdm["ic/phi-rad"] = ic.roll_rad + roll_trim
-        fdm["ic/psi-true-rad"] = ic.heading_rad
-        fdm["ic/p-rad_sec"] = 0.0
-        fdm["ic/q-rad_sec"] = 0.0
-        fdm["ic/r-rad_sec"] = 0.0
-        fdm.reset_to_initial_conditions(0)
-        # The reset zeroes every fcs/*-cmd-norm: controls go in after it.
-        fdm["propulsion/set-running"] = -1
-        fdm["gear/gear-cmd-norm"] = 0.0
+        roll = ic.roll_rad + roll_trim
+        # Level flight with bank phi and alpha needs tan(theta) = cos(phi) tan(alpha).
+        theta = math.atan(math.cos(roll) * math.tan(alpha_rad))
+        speed_fps = ic.speed_mps * M_TO_FT
+        ic_values = (
+            ("ic/lat-geod-rad", lat),
+            ("ic/long-gc-rad", lon),
+            ("ic/h-sl-ft", ic.altitude_m * M_TO_FT),
+            ("ic/phi-rad", roll),
+            ("ic/theta-rad", theta),
+            ("ic/psi-true-rad", ic.heading_rad),
+            ("ic/u-fps", speed_fps * math.cos(alpha_rad)),
+            ("ic/v-fps", 0.0),
+            ("ic/w-fps", speed_fps * math.sin(alpha_rad)),
+            ("ic/p-rad_sec", 0.0),
+            ("ic/q-rad_sec", 0.0),
+            ("ic/r-rad_sec", 0.0),
+        )
         self._trim_throttle = throttle
         self._trim_pitch = pitch_trim
-        self._pitch_trim_setter(pitch_trim)
-        self.set_controls(throttle, 0.0, 0.0, 0.0, 0.0)
+        # Why two passes, a canonical state, body velocities and run_ic: a reset must not
+        # depend on the executive's history (same seed, same trajectory). Measured on the
+        # f16: JSBSim's initial-condition object derives each value from those it held
+        # before; reset_to_initial_conditions computes the first derivatives with the gear
+        # down and the controls zeroed, which the integrators carry into the first steps;
+        # and some FCS states survive a reset. One pass left fresh and used executives
+        # millimetres apart after 20 s; this sequence leaves them bit-identical in position
+        # (a 1e-15 rad residue in roll remains, from FCS states JSBSim does not reset).
+        for _ in range(2):
+            for name, value in _CANONICAL_IC:
+                fdm[name] = value
+            for name, value in ic_values:
+                fdm[name] = value
+            fdm.reset_to_initial_conditions(0)
+            # The reset zeroes every fcs/*-cmd-norm: controls go in after it.
+            fdm["propulsion/set-running"] = -1
+            self._gear_up()
+            self._pitch_trim_setter(pitch_trim)
+            self.set_controls(throttle, 0.0, 0.0, 0.0, 0.0)
+            fdm.run_ic()
         return self.read_state()
+
+    def _gear_up(self) -> None:
+        # Commanding the gear up is not enough: it then takes seconds to retract, with drag,
+        # and an executive that trimmed before starts with it already up. Set the position
+        # too, so every reset starts from the same clean configuration.
+        fdm = self._fdm
+        fdm["gear/gear-cmd-norm"] = 0.0
+        fdm["gear/gear-pos-norm"] = 0.0
+        if self._has_gear_control:
+            fdm["fcs/gear-control"] = 0.0
 
     @property
     def trim_throttle_cmd(self) -> float:
@@ -319,12 +382,13 @@ class Simulator:
     def set_controls(self, throttle: float, speedbrake: float, elevator: float, rudder: float,
                      aileron: float) -> None:
         """Write the five normalised JSBSim commands (no clipping here: see ``actions``)."""
+        for set_throttle in self._throttle_setters:
+            set_throttle(throttle)
         s = self._control_setters
-        s[0](throttle)
-        s[1](speedbrake)
-        s[2](elevator)
-        s[3](rudder)
-        s[4](aileron)
+        s[0](speedbrake)
+        s[1](elevator)
+        s[2](rudder)
+        s[3](aileron)
 
     def run(self, substeps: int) -> None:
         """Advance ``substeps`` integration steps of ``dt_s``."""

@@ -1,0 +1,88 @@
+"""Flight tests of the JSBSim F-16 through the Simulator and the env."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from flightcombat.jsbsim_env.actions import action_to_controls, throttle_action, validate_action
+from flightcombat.jsbsim_env.dogfight import F16DogfightEnv
+from flightcombat.jsbsim_env.simulator import InitialCondition
+from flightcombat.jsbsim_env.units import KT_TO_MPS, M_TO_FT
+
+DECISION_SUBSTEPS = 12  # 10 Hz at 120 Hz
+
+
+def fly(sim, action, seconds):
+    """Hold an action (or a function of state -> action) for ``seconds``, 10 Hz decisions."""
+    states = []
+    for _ in range(int(round(seconds * 10))):
+        a = action(sim.state) if callable(action) else action
+        sim.set_controls(*action_to_controls(validate_action(np.asarray(a, dtype=float))))
+        sim.run(DECISION_SUBSTEPS)
+        states.append(sim.read_state().copy())
+    return states
+
+
+def test_trimmed_f16_with_a_wings_leveller_holds_altitude_within_100_ft_for_60_s(f16_sim):
+    s0 = f16_sim.reset(InitialCondition(0.0, 0.0, 5000.0, math.radians(45.0), 240.0))
+    throttle = throttle_action(f16_sim.trim_throttle_cmd)
+
+    def wings_leveller(s):
+        return [throttle, -1.0, 0.0, 0.0, -2.0 * s.roll_rad - 0.4 * s.roll_rate_rps]
+
+    states = fly(f16_sim, wings_leveller, 60.0)
+    worst_ft = max(abs(s.altitude_m - s0.altitude_m) for s in states) * M_TO_FT
+    assert worst_ft < 100.0, f"altitude wandered {worst_ft:.0f} ft"
+    assert max(abs(s.roll_rad) for s in states) < math.radians(2.0)
+
+
+def test_full_aft_stick_at_450_kt_pulls_more_than_6_g_within_3_s(f16_sim):
+    f16_sim.reset(InitialCondition(0.0, 0.0, 4000.0, 0.0, 450.0 * KT_TO_MPS))
+    # TAS 450 kt at 4 km: full military power, full aft stick.
+    states = fly(f16_sim, [0.0, -1.0, -1.0, 0.0, 0.0], 3.0)
+    peak = max(s.load_factor_g for s in states)
+    assert peak > 6.0, f"peak Nz {peak:.2f} g"
+
+
+def test_the_speedbrake_slows_the_aircraft(f16_sim):
+    ic = InitialCondition(0.0, 0.0, 5000.0, 0.0, 260.0)
+    speeds = {}
+    for brake in (-1.0, 1.0):
+        f16_sim.reset(ic)
+        throttle = throttle_action(f16_sim.trim_throttle_cmd)
+        states = fly(f16_sim, lambda s, b=brake: [throttle, b, 0.0, 0.0, -2.0 * s.roll_rad], 10.0)
+        speeds[brake] = states[-1].airspeed_mps
+        if brake > 0:
+            assert f16_sim.speedbrake_position_norm > 0.5
+    assert speeds[1.0] < speeds[-1.0] - 5.0, speeds
+
+
+def _dive_env(floor_m):
+    env = F16DogfightEnv(config={"max_duration_s": 120.0})
+    f = env.engagement.fighters[0]
+    limits = dataclasses.replace(f.profile.limits, altitude_floor_m=floor_m)
+    from flightcombat.jsbsim_env.terminations import Arena, default_conditions
+
+    f.conditions = default_conditions(limits, Arena())
+    return env
+
+
+@pytest.mark.parametrize("floor_m, reason", [(0.0, "crash"), (300.0, "altitude_floor")])
+def test_a_dive_into_the_ground_ends_the_episode(floor_m, reason):
+    """With the hard deck off, a dive ends at ground contact as `crash`; with it on, at the deck."""
+    env = _dive_env(floor_m)
+    env.reset(seed=3, options={"start": "neutral"})
+    push = np.array([1.0, -1.0, 0.2, 0.0, 0.0], dtype=np.float32)  # forward stick, ~-1.7 g
+    for _ in range(1200):
+        _, reward, terminated, truncated, info = env.step(push)
+        if terminated or truncated:
+            break
+    assert terminated and not truncated
+    assert info["reason"] == reason
+    assert info["winner"] == "opponent"
+    assert reward <= -100.0
+    state = env.engagement.fighters[0].sim.state
+    if reason == "crash":
+        assert state.altitude_agl_m <= 0.0 or not state.finite or abs(state.load_factor_g) > 15
