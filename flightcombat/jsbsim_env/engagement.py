@@ -58,7 +58,7 @@ class DogfightConfig:
     observation: str = "egocentric"
     origin_lat_deg: float = 37.0
     origin_lon_deg: float = -116.0
-    arena_half_width_m: float = 25_000.0
+    arena_half_width_m: float = 50_000.0
     arena_ceiling_m: float = 15_000.0
     start: StartConfig = field(default_factory=StartConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)

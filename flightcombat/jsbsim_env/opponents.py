@@ -45,6 +45,14 @@ MAX_CLIMB_RATE_MPS = 20.0
 #: Elevator per m/s of vertical-speed error, and per g of extra load (the f16 FCS commands g).
 VERTICAL_SPEED_GAIN = 0.01
 LOAD_FACTOR_GAIN = 0.12
+#: Throttle command per m/s of airspeed error, about the trimmed throttle.
+SPEED_GAIN_PER_MPS = 0.02
+
+
+def _hold_speed(view: SeatView, speed_mps: float) -> float:
+    """Throttle action holding an airspeed, proportionally about the trimmed throttle."""
+    cmd = view.own_trim_throttle_cmd + SPEED_GAIN_PER_MPS * (speed_mps - view.own.airspeed_mps)
+    return throttle_action(cmd)
 
 
 def _hold_bank_and_altitude(view: SeatView, bank_rad: float, altitude_m: float) -> tuple[float, float]:
@@ -69,33 +77,33 @@ class StraightOpponent:
 
     def __init__(self) -> None:
         self._altitude_m: float | None = None
+        self._speed_mps = 0.0
 
     def reset(self, seed: int | None = None) -> None:
         self._altitude_m = None
 
     def act(self, observation: np.ndarray, view: SeatView) -> np.ndarray:
         if self._altitude_m is None:
-            self._altitude_m = view.own.altitude_m
+            self._altitude_m, self._speed_mps = view.own.altitude_m, view.own.airspeed_mps
         elevator, aileron = _hold_bank_and_altitude(view, 0.0, self._altitude_m)
-        throttle = throttle_action(view.own_trim_throttle_cmd)
-        return np.array([throttle, -1.0, elevator, 0.0, aileron])
+        return np.array([_hold_speed(view, self._speed_mps), -1.0, elevator, 0.0, aileron])
 
 
 class LevelTurnOpponent:
-    """A sustained level turn at a fixed bank (default 60 deg, 2 g) at military power, in a
+    """A sustained level turn at a fixed bank (default 60 deg, 2 g) at its start speed, in a
     direction drawn at each reset. Harder to track than ``straight``; still never shoots
     back on purpose."""
 
     name = "level_turn"
     uses_observation = False
 
-    def __init__(self, bank_deg: float = 60.0, throttle_cmd_norm: float = 0.5) -> None:
+    def __init__(self, bank_deg: float = 60.0) -> None:
         if not 0.0 < bank_deg < 85.0:
             raise ValueError(f"bank_deg = {bank_deg} must be in (0, 85) degrees")
         self.bank_rad = bank_deg * DEG_TO_RAD
-        self.throttle = throttle_action(throttle_cmd_norm)
         self._direction = 1.0
         self._altitude_m: float | None = None
+        self._speed_mps = 0.0
         self._rng = np.random.default_rng()
 
     @property
@@ -113,6 +121,6 @@ class LevelTurnOpponent:
 
     def act(self, observation: np.ndarray, view: SeatView) -> np.ndarray:
         if self._altitude_m is None:
-            self._altitude_m = view.own.altitude_m
+            self._altitude_m, self._speed_mps = view.own.altitude_m, view.own.airspeed_mps
         elevator, aileron = _hold_bank_and_altitude(view, self._direction * self.bank_rad, self._altitude_m)
-        return np.array([self.throttle, -1.0, elevator, 0.0, aileron])
+        return np.array([_hold_speed(view, self._speed_mps), -1.0, elevator, 0.0, aileron])
