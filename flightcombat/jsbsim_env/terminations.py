@@ -31,7 +31,7 @@ DESTROYED_HEALTH = 1e-9
 
 @dataclass(frozen=True)
 class Arena:
-    half_width_m: float = 25_000.0
+    half_width_m: float = 50_000.0
     ceiling_m: float = 15_000.0
 
 
