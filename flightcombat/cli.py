@@ -21,6 +21,10 @@ COMMAND_MODULES: tuple[str, ...] = (
     "flightcombat.commands.fly",
     "flightcombat.commands.train",
     "flightcombat.commands.plot",
+    "flightcombat.commands.eval",
+    "flightcombat.commands.demos",
+    "flightcombat.commands.record",
+    "flightcombat.commands.replay",
 )
 
 

@@ -31,7 +31,7 @@ class EngagementResult:
 
     def summary(self) -> str:
         who = "draw" if self.winner == "draw" else f"{self.winner} wins"
-        return (f"{who} ({self.reason}) after {self.duration_s:.1f} s from a {self.start} start;"
+        return (f"{who} ({self.reason}) after {self.duration_s:.1f} s from {"an" if self.start[:1] in "aeiou" else "a"} {self.start} start;"
                 f" health blue {self.blue_health:.2f} red {self.red_health:.2f};"
                 f" rounds fired blue {self.blue_rounds_fired} red {self.red_rounds_fired}")
 
