@@ -89,8 +89,7 @@ def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
     prefix = f"{where}." if where else ""
     if unknown:
         raise ConfigError(
-            f"unknown key {prefix + unknown[0]!r}"
-            f" (allowed: {', '.join(sorted(fields))})"
+            f"unknown key {prefix + unknown[0]!r} (allowed: {', '.join(sorted(fields))})"
         )
     kwargs = {k: _coerce(v, hints[k], f"{prefix}{k}") for k, v in data.items()}
     try:
@@ -99,8 +98,14 @@ def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
         raise ConfigError(f"{where or cls.__name__}: {exc}") from exc
 
 
-def check_range(where: str, value: float, low: float | None = None, high: float | None = None,
-                *, low_open: bool = False) -> None:
+def check_range(
+    where: str,
+    value: float,
+    low: float | None = None,
+    high: float | None = None,
+    *,
+    low_open: bool = False,
+) -> None:
     """Raise :class:`ConfigError` unless ``low <= value <= high`` (``low < value`` if open)."""
     bad_low = low is not None and (value <= low if low_open else value < low)
     bad_high = high is not None and value > high

@@ -36,7 +36,7 @@ def make_opponent(name: str, config: DogfightConfig | None = None) -> Opponent:
     if not isinstance(name, str):
         raise TypeError(f"opponent must be a name or an Opponent object, got {name!r}")
     if name.startswith(POLICY_PREFIX):
-        path = name[len(POLICY_PREFIX):]
+        path = name[len(POLICY_PREFIX) :]
         try:
             factory = _import(POLICY_OPPONENT_FACTORY)
         except (ImportError, AttributeError) as exc:
@@ -54,8 +54,9 @@ def make_opponent(name: str, config: DogfightConfig | None = None) -> Opponent:
     return factory()
 
 
-def make_f16_dogfight(opponent: str | Opponent = "straight",
-                      config: DogfightConfig | dict | None = None, **overrides) -> F16DogfightEnv:
+def make_f16_dogfight(
+    opponent: str | Opponent = "straight", config: DogfightConfig | dict | None = None, **overrides
+) -> F16DogfightEnv:
     """Entry point of ``flightcombat/F16Dogfight-v0``.
 
     ``overrides`` are fields of :class:`DogfightConfig` (``max_duration_s=60``, ...), applied
@@ -70,9 +71,13 @@ def make_f16_dogfight(opponent: str | Opponent = "straight",
         else:
             config = {**base, **overrides}
     env = F16DogfightEnv(config=config)
-    env.opponent = opponent if not isinstance(opponent, str) else make_opponent(opponent, env.config)
+    env.opponent = (
+        opponent if not isinstance(opponent, str) else make_opponent(opponent, env.config)
+    )
     return env
 
 
-def make_f16_dogfight_parallel(config: DogfightConfig | dict | None = None) -> F16DogfightParallelEnv:
+def make_f16_dogfight_parallel(
+    config: DogfightConfig | dict | None = None,
+) -> F16DogfightParallelEnv:
     return F16DogfightParallelEnv(config)

@@ -30,11 +30,18 @@ def run(args: argparse.Namespace) -> int:
 
     config = DogfightConfig()
     t0 = time.perf_counter()
-    result = fly_engagement(make_opponent(DEMO_BLUE, config), make_opponent(DEMO_RED, config),
-                            config, seed=args.seed, start=DEMO_START)
+    result = fly_engagement(
+        make_opponent(DEMO_BLUE, config),
+        make_opponent(DEMO_RED, config),
+        config,
+        seed=args.seed,
+        start=DEMO_START,
+    )
     wall_s = time.perf_counter() - t0
     print(f"JSBSim F-16 1v1: blue {DEMO_BLUE} vs red {DEMO_RED}")
     print(f"  {result.summary()}")
-    print(f"  simulated {result.duration_s:.0f} s in {wall_s:.1f} s of wall time"
-          f" ({result.duration_s / wall_s:.0f}x real time)")
+    print(
+        f"  simulated {result.duration_s:.0f} s in {wall_s:.1f} s of wall time"
+        f" ({result.duration_s / wall_s:.0f}x real time)"
+    )
     return 0

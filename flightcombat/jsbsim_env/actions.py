@@ -1,15 +1,15 @@
 """The 5-axis action of a JSBSim fighter: throttle, speedbrake, elevator, rudder, aileron.
 
-| index | field      | action range | JSBSim command          | mapping                                  |
-|-------|------------|--------------|-------------------------|------------------------------------------|
-| 0     | throttle   | [-1, 1]      | fcs/throttle-cmd-norm   | (a + 1) / 2 -> [0, 1]; on the f16 model  |
-|       |            |              |                         | 0.5 is military power, 1.0 full burner   |
-| 1     | speedbrake | [-1, 1]      | fcs/speedbrake-cmd-norm | a > 0 -> 1 (open), else 0 (closed): the  |
-|       |            |              |                         | f16 model deploys only at exactly 1      |
-| 2     | elevator   | [-1, 1]      | fcs/elevator-cmd-norm   | a; +1 is full forward stick (nose down), |
-|       |            |              |                         | -1 full aft stick (pull)                 |
-| 3     | rudder     | [-1, 1]      | fcs/rudder-cmd-norm     | a; +1 yaws the nose left (JSBSim sign)   |
-| 4     | aileron    | [-1, 1]      | fcs/aileron-cmd-norm    | a; +1 rolls right                        |
+| index | field      | JSBSim command          | mapping of the action a in [-1, 1]           |
+|-------|------------|-------------------------|----------------------------------------------|
+| 0     | throttle   | fcs/throttle-cmd-norm   | (a + 1) / 2 in [0, 1]; on the f16 model 0.5  |
+|       |            |                         | is military power, 1.0 full afterburner      |
+| 1     | speedbrake | fcs/speedbrake-cmd-norm | a > 0: 1 (open), else 0: the f16 model only  |
+|       |            |                         | deploys at exactly 1                         |
+| 2     | elevator   | fcs/elevator-cmd-norm   | a; +1 full forward stick (nose down), -1     |
+|       |            |                         | full aft stick (pull)                        |
+| 3     | rudder     | fcs/rudder-cmd-norm     | a; +1 yaws the nose left (JSBSim's sign)     |
+| 4     | aileron    | fcs/aileron-cmd-norm    | a; +1 rolls right                            |
 
 Values outside [-1, 1] are clipped; NaN or infinity raises ``ValueError`` naming the index.
 The elevator command adds to the profile's trimmed pitch-trim command, so a zero action
@@ -19,7 +19,6 @@ The elevator command adds to the profile's trimmed pitch-trim command, so a zero
 from __future__ import annotations
 
 import math
-
 
 import numpy as np
 
@@ -54,8 +53,7 @@ def validate_action(action: object, who: str = "action") -> tuple[float, ...]:
     for i, x in enumerate(values):
         if not math.isfinite(x):
             raise ValueError(
-                f"{who}[{i}] ({ACTION_FIELDS[i]}) is {x}: actions must be finite numbers"
-                " in [-1, 1]"
+                f"{who}[{i}] ({ACTION_FIELDS[i]}) is {x}: actions must be finite numbers in [-1, 1]"
             )
     return tuple(-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in values)
 

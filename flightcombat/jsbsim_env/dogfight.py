@@ -109,8 +109,9 @@ class F16DogfightEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, config: DogfightConfig | dict | None = None,
-                 opponent: Opponent | None = None) -> None:
+    def __init__(
+        self, config: DogfightConfig | dict | None = None, opponent: Opponent | None = None
+    ) -> None:
         self.config = _as_config(config)
         self.engagement = Engagement(self.config)
         self.opponent: Opponent = opponent if opponent is not None else StraightOpponent()
@@ -125,14 +126,19 @@ class F16DogfightEnv(gym.Env):
         self._opponent_obs: np.ndarray | None = None
         self._needs_reset = True
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
-              ) -> tuple[np.ndarray, dict]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         options = options or {}
         unknown = set(options) - {"start", "starts"}
         if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: 'start', 'starts'")
-        self.engagement.reset(self.np_random, kind=options.get("start"), starts=options.get("starts"))
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}; allowed: 'start', 'starts'"
+            )
+        self.engagement.reset(
+            self.np_random, kind=options.get("start"), starts=options.get("starts")
+        )
         opponent_seed = int(self.np_random.integers(2**31 - 1))
         self.opponent.reset(opponent_seed)
         self._needs_reset = False
@@ -146,8 +152,13 @@ class F16DogfightEnv(gym.Env):
         out = self.engagement.step(action, opp_action)
         self._opponent_obs = self._observe_opponent()
         self._needs_reset = out.terminated or out.truncated
-        return (self.engagement.observation(0), self.engagement.reward(0), out.terminated,
-                out.truncated, self._info())
+        return (
+            self.engagement.observation(0),
+            self.engagement.reward(0),
+            out.terminated,
+            out.truncated,
+            self._info(),
+        )
 
     def _observe_opponent(self) -> np.ndarray | None:
         # Scripted pilots read the SeatView only; they say so and skip the vector.

@@ -107,8 +107,9 @@ class StepOutcome:
 class _Fighter:
     __slots__ = ("name", "profile", "sim", "gun", "health", "conditions", "shot", "hit")
 
-    def __init__(self, name: str, profile: AircraftProfile, frame: EnuFrame, sim_rate_hz: float,
-                 arena: Arena) -> None:
+    def __init__(
+        self, name: str, profile: AircraftProfile, frame: EnuFrame, sim_rate_hz: float, arena: Arena
+    ) -> None:
         self.name = name
         self.profile = profile
         self.sim = Simulator(profile, frame, sim_rate_hz)
@@ -127,8 +128,12 @@ class Engagement:
         self.frame = EnuFrame(cfg.origin_lat_deg * DEG_TO_RAD, cfg.origin_lon_deg * DEG_TO_RAD)
         self.arena = Arena(cfg.arena_half_width_m, cfg.arena_ceiling_m)
         self.fighters = (
-            _Fighter("blue", load_profile(cfg.blue_aircraft), self.frame, cfg.sim_rate_hz, self.arena),
-            _Fighter("red", load_profile(cfg.red_aircraft), self.frame, cfg.sim_rate_hz, self.arena),
+            _Fighter(
+                "blue", load_profile(cfg.blue_aircraft), self.frame, cfg.sim_rate_hz, self.arena
+            ),
+            _Fighter(
+                "red", load_profile(cfg.red_aircraft), self.frame, cfg.sim_rate_hz, self.arena
+            ),
         )
         self.observer = ObservationBuilder(cfg.observation)
         self.reward_terms = (build_reward_terms(cfg.reward), build_reward_terms(cfg.reward))
@@ -140,8 +145,12 @@ class Engagement:
         self.outcome = StepOutcome()
 
     # ------------------------------------------------------------------------------------
-    def reset(self, rng: np.random.Generator, kind: str | None = None,
-              starts: tuple[InitialCondition, InitialCondition] | None = None) -> None:
+    def reset(
+        self,
+        rng: np.random.Generator,
+        kind: str | None = None,
+        starts: tuple[InitialCondition, InitialCondition] | None = None,
+    ) -> None:
         """Start a new fight: sampled from ``rng`` (optionally of one ``kind``) or given."""
         blue, red = self.fighters
         if starts is None:
@@ -159,7 +168,7 @@ class Engagement:
         self.step_count = 0
         self.outcome = StepOutcome()
         self._update_views()
-        for terms, view in zip(self.reward_terms, self.views):
+        for terms, view in zip(self.reward_terms, self.views, strict=True):
             for t in terms:
                 t.reset(view)
 
@@ -223,12 +232,38 @@ class Engagement:
             g_br, g_rb = pair_geometry(sb, sr)
         t = self.step_count * self.decision_dt_s
         self.views = (
-            SeatView(sb, sr, g_br, g_rb, blue.profile, red.profile, blue.health, red.health,
-                     blue.gun.rounds_fraction, red.gun.rounds_fraction, t,
-                     blue.sim.trim_throttle_cmd, blue.shot.fired, blue.hit),
-            SeatView(sr, sb, g_rb, g_br, red.profile, blue.profile, red.health, blue.health,
-                     red.gun.rounds_fraction, blue.gun.rounds_fraction, t,
-                     red.sim.trim_throttle_cmd, red.shot.fired, red.hit),
+            SeatView(
+                sb,
+                sr,
+                g_br,
+                g_rb,
+                blue.profile,
+                red.profile,
+                blue.health,
+                red.health,
+                blue.gun.rounds_fraction,
+                red.gun.rounds_fraction,
+                t,
+                blue.sim.trim_throttle_cmd,
+                blue.shot.fired,
+                blue.hit,
+            ),
+            SeatView(
+                sr,
+                sb,
+                g_rb,
+                g_br,
+                red.profile,
+                blue.profile,
+                red.health,
+                blue.health,
+                red.gun.rounds_fraction,
+                blue.gun.rounds_fraction,
+                t,
+                red.sim.trim_throttle_cmd,
+                red.shot.fired,
+                red.hit,
+            ),
         )
 
     # ------------------------------------------------------------------------------------

@@ -67,7 +67,9 @@ class EnuFrame:
         self._origin_ecef = geodetic_to_ecef(lat0_rad, lon0_rad, alt0_m)
         self._rot = _enu_rotation(lat0_rad, lon0_rad)
 
-    def geodetic_to_enu(self, lat_rad: float, lon_rad: float, alt_m: float) -> tuple[float, float, float]:
+    def geodetic_to_enu(
+        self, lat_rad: float, lon_rad: float, alt_m: float
+    ) -> tuple[float, float, float]:
         x, y, z = geodetic_to_ecef(lat_rad, lon_rad, alt_m)
         ox, oy, oz = self._origin_ecef
         dx, dy, dz = x - ox, y - oy, z - oz
@@ -78,7 +80,9 @@ class EnuFrame:
             r20 * dx + r21 * dy + r22 * dz,
         )
 
-    def enu_to_geodetic(self, east_m: float, north_m: float, up_m: float) -> tuple[float, float, float]:
+    def enu_to_geodetic(
+        self, east_m: float, north_m: float, up_m: float
+    ) -> tuple[float, float, float]:
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rot
         ox, oy, oz = self._origin_ecef
         # The rotation is orthonormal: its inverse is its transpose.

@@ -50,22 +50,32 @@ def body_dcm(state: AircraftState) -> tuple[float, ...]:
     cth, sth = math.cos(state.pitch_rad), math.sin(state.pitch_rad)
     cpsi, spsi = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
     return (
-        cth * cpsi, cth * spsi, -sth,
-        sphi * sth * cpsi - cphi * spsi, sphi * sth * spsi + cphi * cpsi, sphi * cth,
-        cphi * sth * cpsi + sphi * spsi, cphi * sth * spsi - sphi * cpsi, cphi * cth,
+        cth * cpsi,
+        cth * spsi,
+        -sth,
+        sphi * sth * cpsi - cphi * spsi,
+        sphi * sth * spsi + cphi * cpsi,
+        sphi * cth,
+        cphi * sth * cpsi + sphi * spsi,
+        cphi * sth * spsi - sphi * cpsi,
+        cphi * cth,
     )
 
 
-def _to_body(m: tuple[float, ...], east: float, north: float, up: float
-             ) -> tuple[float, float, float]:
+def _to_body(
+    m: tuple[float, ...], east: float, north: float, up: float
+) -> tuple[float, float, float]:
     n, e, d = north, east, -up
-    return (m[0] * n + m[1] * e + m[2] * d,
-            m[3] * n + m[4] * e + m[5] * d,
-            m[6] * n + m[7] * e + m[8] * d)
+    return (
+        m[0] * n + m[1] * e + m[2] * d,
+        m[3] * n + m[4] * e + m[5] * d,
+        m[6] * n + m[7] * e + m[8] * d,
+    )
 
 
-def enu_to_body(state: AircraftState, east: float, north: float, up: float
-                ) -> tuple[float, float, float]:
+def enu_to_body(
+    state: AircraftState, east: float, north: float, up: float
+) -> tuple[float, float, float]:
     """Rotate an ENU vector into the aircraft's body axes (x forward, y right, z down)."""
     return _to_body(body_dcm(state), east, north, up)
 
@@ -73,12 +83,12 @@ def enu_to_body(state: AircraftState, east: float, north: float, up: float
 def nose_enu(state: AircraftState) -> tuple[float, float, float]:
     """Unit vector of the body x axis (the nose, the gun line) in ENU."""
     cth = math.cos(state.pitch_rad)
-    return (cth * math.sin(state.yaw_rad), cth * math.cos(state.yaw_rad),
-            math.sin(state.pitch_rad))
+    return (cth * math.sin(state.yaw_rad), cth * math.cos(state.yaw_rad), math.sin(state.pitch_rad))
 
 
-def _cos_angle(ax: float, ay: float, az: float, an: float, bx: float, by: float, bz: float,
-               bn: float) -> float:
+def _cos_angle(
+    ax: float, ay: float, az: float, an: float, bx: float, by: float, bz: float, bn: float
+) -> float:
     """Angle between two vectors given their norms; pi/2 when either is degenerate."""
     if an < _MIN_SPEED_MPS or bn < _MIN_RANGE_M:
         return 0.5 * math.pi
@@ -86,9 +96,21 @@ def _cos_angle(ax: float, ay: float, az: float, an: float, bx: float, by: float,
     return math.acos(1.0 if c > 1.0 else (-1.0 if c < -1.0 else c))
 
 
-def _one_way(own: AircraftState, m: tuple[float, ...], rx: float, ry: float, rz: float,
-             rng: float, vx: float, vy: float, vz: float, own_speed: float,
-             target_speed: float, tv: tuple[float, float, float], closure: float) -> Geometry:
+def _one_way(
+    own: AircraftState,
+    m: tuple[float, ...],
+    rx: float,
+    ry: float,
+    rz: float,
+    rng: float,
+    vx: float,
+    vy: float,
+    vz: float,
+    own_speed: float,
+    target_speed: float,
+    tv: tuple[float, float, float],
+    closure: float,
+) -> Geometry:
     ata = _cos_angle(own.v_east_mps, own.v_north_mps, own.v_up_mps, own_speed, rx, ry, rz, rng)
     aa = _cos_angle(tv[0], tv[1], tv[2], target_speed, rx, ry, rz, rng)
     # The nose is the first row of the DCM, expressed back in ENU (n, e, d) -> (e, n, -d).

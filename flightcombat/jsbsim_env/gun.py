@@ -52,12 +52,17 @@ class Gun:
 
     def in_envelope(self, geometry: Geometry) -> bool:
         s = self.spec
-        return (geometry.gun_angle_rad <= self.cone_half_angle_rad
-                and s.min_range_m <= geometry.range_m <= s.max_range_m)
+        return (
+            geometry.gun_angle_rad <= self.cone_half_angle_rad
+            and s.min_range_m <= geometry.range_m <= s.max_range_m
+        )
 
     def hit_probability(self, range_m: float, gun_angle_rad: float) -> float:
         s = self.spec
-        if not (s.min_range_m <= range_m <= s.max_range_m) or gun_angle_rad > self.cone_half_angle_rad:
+        if (
+            not (s.min_range_m <= range_m <= s.max_range_m)
+            or gun_angle_rad > self.cone_half_angle_rad
+        ):
             return 0.0
         angle_factor = 1.0 - gun_angle_rad / self.cone_half_angle_rad
         if range_m <= s.effective_range_m:

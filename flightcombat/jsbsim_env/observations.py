@@ -70,22 +70,64 @@ def _horizontal_speed(v_e: float, v_n: float) -> float:
 _D, _S = MAX_DISTANCE_M, MAX_SPEED_MPS
 
 EGOCENTRIC: tuple[Field, ...] = (
-    Field("target_x_body", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.geometry.rel_position_body_m[0]),
-    Field("target_y_body", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.geometry.rel_position_body_m[1]),
-    Field("target_z_body", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.geometry.rel_position_body_m[2]),
-    Field("target_vx_body", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.geometry.rel_velocity_body_mps[0]),
-    Field("target_vy_body", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.geometry.rel_velocity_body_mps[1]),
-    Field("target_vz_body", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.geometry.rel_velocity_body_mps[2]),
+    Field(
+        "target_x_body", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.geometry.rel_position_body_m[0]
+    ),
+    Field(
+        "target_y_body", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.geometry.rel_position_body_m[1]
+    ),
+    Field(
+        "target_z_body", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.geometry.rel_position_body_m[2]
+    ),
+    Field(
+        "target_vx_body",
+        "m/s",
+        -_S,
+        _S,
+        SPEED_SCALE_MPS,
+        lambda v: v.geometry.rel_velocity_body_mps[0],
+    ),
+    Field(
+        "target_vy_body",
+        "m/s",
+        -_S,
+        _S,
+        SPEED_SCALE_MPS,
+        lambda v: v.geometry.rel_velocity_body_mps[1],
+    ),
+    Field(
+        "target_vz_body",
+        "m/s",
+        -_S,
+        _S,
+        SPEED_SCALE_MPS,
+        lambda v: v.geometry.rel_velocity_body_mps[2],
+    ),
     Field("range", "m", 0.0, _D, DISTANCE_SCALE_M, lambda v: v.geometry.range_m),
     Field("aspect_angle", "rad", 0.0, math.pi, ANGLE_SCALE_RAD, lambda v: v.geometry.aa_rad),
-    Field("antenna_train_angle", "rad", 0.0, math.pi, ANGLE_SCALE_RAD, lambda v: v.geometry.ata_rad),
+    Field(
+        "antenna_train_angle", "rad", 0.0, math.pi, ANGLE_SCALE_RAD, lambda v: v.geometry.ata_rad
+    ),
     Field("closure_rate", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.geometry.closure_mps),
     Field("airspeed", "m/s", 0.0, _S, SPEED_SCALE_MPS, lambda v: v.own.airspeed_mps),
-    Field("altitude", "m", MIN_ALTITUDE_M, MAX_ALTITUDE_M, ALTITUDE_SCALE_M, lambda v: v.own.altitude_m),
+    Field(
+        "altitude",
+        "m",
+        MIN_ALTITUDE_M,
+        MAX_ALTITUDE_M,
+        ALTITUDE_SCALE_M,
+        lambda v: v.own.altitude_m,
+    ),
     Field("vertical_speed", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.own.v_up_mps),
     Field("alpha", "rad", -math.pi, math.pi, ALPHA_SCALE_RAD, lambda v: v.own.alpha_rad),
-    Field("load_factor", "g", -MAX_LOAD_FACTOR_G, MAX_LOAD_FACTOR_G, LOAD_FACTOR_SCALE_G,
-          lambda v: v.own.load_factor_g),
+    Field(
+        "load_factor",
+        "g",
+        -MAX_LOAD_FACTOR_G,
+        MAX_LOAD_FACTOR_G,
+        LOAD_FACTOR_SCALE_G,
+        lambda v: v.own.load_factor_g,
+    ),
     Field("sin_roll", "-", -1.0, 1.0, 1.0, lambda v: math.sin(v.own.roll_rad)),
     Field("cos_roll", "-", -1.0, 1.0, 1.0, lambda v: math.cos(v.own.roll_rad)),
     Field("sin_pitch", "-", -1.0, 1.0, 1.0, lambda v: math.sin(v.own.pitch_rad)),
@@ -97,26 +139,83 @@ EGOCENTRIC: tuple[Field, ...] = (
 )
 
 PAPER: tuple[Field, ...] = (
-    Field("own_roll", "rad", -math.pi, math.pi, ANGLE_SCALE_RAD, lambda v: _wrap_pi(v.own.roll_rad)),
-    Field("own_pitch", "rad", -0.5 * math.pi, 0.5 * math.pi, ANGLE_SCALE_RAD, lambda v: v.own.pitch_rad),
-    Field("own_heading", "rad", -math.pi, math.pi, ANGLE_SCALE_RAD, lambda v: _wrap_pi(v.own.yaw_rad)),
-    Field("target_roll", "rad", -math.pi, math.pi, ANGLE_SCALE_RAD, lambda v: _wrap_pi(v.target.roll_rad)),
-    Field("target_pitch", "rad", -0.5 * math.pi, 0.5 * math.pi, ANGLE_SCALE_RAD, lambda v: v.target.pitch_rad),
-    Field("target_heading", "rad", -math.pi, math.pi, ANGLE_SCALE_RAD, lambda v: _wrap_pi(v.target.yaw_rad)),
-    Field("own_horizontal_speed", "m/s", 0.0, _S, SPEED_SCALE_MPS,
-          lambda v: _horizontal_speed(v.own.v_east_mps, v.own.v_north_mps)),
+    Field(
+        "own_roll", "rad", -math.pi, math.pi, ANGLE_SCALE_RAD, lambda v: _wrap_pi(v.own.roll_rad)
+    ),
+    Field(
+        "own_pitch",
+        "rad",
+        -0.5 * math.pi,
+        0.5 * math.pi,
+        ANGLE_SCALE_RAD,
+        lambda v: v.own.pitch_rad,
+    ),
+    Field(
+        "own_heading", "rad", -math.pi, math.pi, ANGLE_SCALE_RAD, lambda v: _wrap_pi(v.own.yaw_rad)
+    ),
+    Field(
+        "target_roll",
+        "rad",
+        -math.pi,
+        math.pi,
+        ANGLE_SCALE_RAD,
+        lambda v: _wrap_pi(v.target.roll_rad),
+    ),
+    Field(
+        "target_pitch",
+        "rad",
+        -0.5 * math.pi,
+        0.5 * math.pi,
+        ANGLE_SCALE_RAD,
+        lambda v: v.target.pitch_rad,
+    ),
+    Field(
+        "target_heading",
+        "rad",
+        -math.pi,
+        math.pi,
+        ANGLE_SCALE_RAD,
+        lambda v: _wrap_pi(v.target.yaw_rad),
+    ),
+    Field(
+        "own_horizontal_speed",
+        "m/s",
+        0.0,
+        _S,
+        SPEED_SCALE_MPS,
+        lambda v: _horizontal_speed(v.own.v_east_mps, v.own.v_north_mps),
+    ),
     Field("own_vertical_speed", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.own.v_up_mps),
-    Field("target_horizontal_speed", "m/s", 0.0, _S, SPEED_SCALE_MPS,
-          lambda v: _horizontal_speed(v.target.v_east_mps, v.target.v_north_mps)),
+    Field(
+        "target_horizontal_speed",
+        "m/s",
+        0.0,
+        _S,
+        SPEED_SCALE_MPS,
+        lambda v: _horizontal_speed(v.target.v_east_mps, v.target.v_north_mps),
+    ),
     Field("target_vertical_speed", "m/s", -_S, _S, SPEED_SCALE_MPS, lambda v: v.target.v_up_mps),
     Field("own_rounds", "fraction", 0.0, 1.0, 1.0, lambda v: v.own_rounds_fraction),
     Field("own_east", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.own.east_m),
     Field("own_north", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.own.north_m),
-    Field("own_altitude", "m", MIN_ALTITUDE_M, MAX_ALTITUDE_M, ALTITUDE_SCALE_M, lambda v: v.own.altitude_m),
+    Field(
+        "own_altitude",
+        "m",
+        MIN_ALTITUDE_M,
+        MAX_ALTITUDE_M,
+        ALTITUDE_SCALE_M,
+        lambda v: v.own.altitude_m,
+    ),
     Field("target_east", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.target.east_m),
     Field("target_north", "m", -_D, _D, DISTANCE_SCALE_M, lambda v: v.target.north_m),
-    Field("target_altitude", "m", MIN_ALTITUDE_M, MAX_ALTITUDE_M, ALTITUDE_SCALE_M,
-          lambda v: v.target.altitude_m),
+    Field(
+        "target_altitude",
+        "m",
+        MIN_ALTITUDE_M,
+        MAX_ALTITUDE_M,
+        ALTITUDE_SCALE_M,
+        lambda v: v.target.altitude_m,
+    ),
 )
 
 PRESETS: dict[str, tuple[Field, ...]] = {"egocentric": EGOCENTRIC, "paper": PAPER}
@@ -161,8 +260,10 @@ class ObservationBuilder:
 
 def describe_preset(name: str) -> str:
     """A Markdown table of a preset: index, field, unit, physical range, scale, Box range."""
-    lines = ["| index | field | unit | physical range | scale | observation range |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| index | field | unit | physical range | scale | observation range |",
+        "|---|---|---|---|---|---|",
+    ]
     for i, f in enumerate(get_preset(name)):
         lines.append(
             f"| {i} | {f.name} | {f.unit} | [{f.low:g}, {f.high:g}] | {f.scale:g} |"

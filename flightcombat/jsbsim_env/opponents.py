@@ -55,12 +55,17 @@ def _hold_speed(view: SeatView, speed_mps: float) -> float:
     return throttle_action(cmd)
 
 
-def _hold_bank_and_altitude(view: SeatView, bank_rad: float, altitude_m: float) -> tuple[float, float]:
+def _hold_bank_and_altitude(
+    view: SeatView, bank_rad: float, altitude_m: float
+) -> tuple[float, float]:
     """(elevator, aileron) that hold a bank angle and an altitude, proportionally."""
     s = view.own
     roll_err = math.remainder(bank_rad - s.roll_rad, 2.0 * math.pi)
     aileron = BANK_GAIN * roll_err - ROLL_RATE_DAMPING * s.roll_rate_rps
-    vs_cmd = max(-MAX_CLIMB_RATE_MPS, min(MAX_CLIMB_RATE_MPS, ALTITUDE_GAIN_PER_S * (altitude_m - s.altitude_m)))
+    vs_cmd = max(
+        -MAX_CLIMB_RATE_MPS,
+        min(MAX_CLIMB_RATE_MPS, ALTITUDE_GAIN_PER_S * (altitude_m - s.altitude_m)),
+    )
     # In a bank the wings must carry 1/cos(bank) g to hold altitude.
     extra_g = 1.0 / max(math.cos(s.roll_rad), 0.2) - 1.0
     pull = LOAD_FACTOR_GAIN * extra_g + VERTICAL_SPEED_GAIN * (vs_cmd - s.v_up_mps)
@@ -122,5 +127,7 @@ class LevelTurnOpponent:
     def act(self, observation: np.ndarray, view: SeatView) -> np.ndarray:
         if self._altitude_m is None:
             self._altitude_m, self._speed_mps = view.own.altitude_m, view.own.airspeed_mps
-        elevator, aileron = _hold_bank_and_altitude(view, self._direction * self.bank_rad, self._altitude_m)
+        elevator, aileron = _hold_bank_and_altitude(
+            view, self._direction * self.bank_rad, self._altitude_m
+        )
         return np.array([_hold_speed(view, self._speed_mps), -1.0, elevator, 0.0, aileron])

@@ -35,11 +35,11 @@ class F16DogfightParallelEnv(ParallelEnv):
         self._act_space = spaces.Box(-1.0, 1.0, (ACTION_DIM,), dtype=np.float32)
         self._np_random, _ = seeding.np_random(None)
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019 - two agents, spaces never change
+    @functools.cache  # noqa: B019 - two agents, spaces never change
     def observation_space(self, agent: str) -> spaces.Box:
         return self._obs_space
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019
+    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Box:
         return self._act_space
 
@@ -47,7 +47,9 @@ class F16DogfightParallelEnv(ParallelEnv):
         if seed is not None:
             self._np_random, _ = seeding.np_random(seed)
         options = options or {}
-        self.engagement.reset(self._np_random, kind=options.get("start"), starts=options.get("starts"))
+        self.engagement.reset(
+            self._np_random, kind=options.get("start"), starts=options.get("starts")
+        )
         self.agents = list(self.possible_agents)
         obs = {a: self.engagement.observation(i) for i, a in enumerate(SEATS)}
         infos = {a: self.engagement.info(i) for i, a in enumerate(SEATS)}

@@ -57,8 +57,9 @@ class Limits:
         check_range("limits.max_alpha_deg", self.max_alpha_deg, 5.0, 90.0)
         check_range("limits.min_airspeed_mps", self.min_airspeed_mps, 0.0, 500.0)
         check_range("limits.altitude_floor_m", self.altitude_floor_m, 0.0, 10000.0)
-        check_range("limits.crash_load_factor_g", self.crash_load_factor_g,
-                    self.max_load_factor_g, 100.0)
+        check_range(
+            "limits.crash_load_factor_g", self.crash_load_factor_g, self.max_load_factor_g, 100.0
+        )
 
 
 @dataclass(frozen=True)
@@ -78,8 +79,9 @@ class GunSpec:
         check_range("gun.cone_half_angle_deg", self.cone_half_angle_deg, 0.0, 45.0, low_open=True)
         check_range("gun.min_range_m", self.min_range_m, 0.0, 10000.0)
         check_range("gun.max_range_m", self.max_range_m, self.min_range_m, 10000.0, low_open=True)
-        check_range("gun.effective_range_m", self.effective_range_m, self.min_range_m,
-                    self.max_range_m)
+        check_range(
+            "gun.effective_range_m", self.effective_range_m, self.min_range_m, self.max_range_m
+        )
         check_range("gun.hit_probability_max", self.hit_probability_max, 0.0, 1.0)
         check_range("gun.damage_per_hit", self.damage_per_hit, 0.0, 1.0, low_open=True)
 

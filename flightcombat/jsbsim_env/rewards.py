@@ -75,7 +75,11 @@ class AdvantageReward:
         c, g = self.cfg, view.geometry
         if g.range_m < c.too_close_range_m:
             r = c.too_close_reward
-        elif g.range_m <= c.advantage_max_range_m and g.aa_rad < self._aa_max and g.ata_rad < self._ata_max:
+        elif (
+            g.range_m <= c.advantage_max_range_m
+            and g.aa_rad < self._aa_max
+            and g.ata_rad < self._ata_max
+        ):
             r = c.advantage_reward
         elif g.ata_rad > self._dis_ata and g.aa_rad > self._dis_aa:
             r = c.disadvantage_reward
@@ -104,8 +108,12 @@ class EventReward:
 
     def __call__(self, view: SeatView, outcome: SeatOutcome) -> float:
         c = self.cfg
-        return (c.kill * outcome.killed_target + c.killed * outcome.was_killed
-                + c.own_failure * outcome.own_failure + c.target_failure * outcome.target_failure)
+        return (
+            c.kill * outcome.killed_target
+            + c.killed * outcome.was_killed
+            + c.own_failure * outcome.own_failure
+            + c.target_failure * outcome.target_failure
+        )
 
 
 @dataclass
@@ -163,8 +171,13 @@ class RewardConfig:
 
     def __post_init__(self) -> None:
         check_range("reward.posture.gamma", self.posture.gamma, 0.0, 1.0)
-        check_range("reward.altitude.safe_altitude_m", self.altitude.safe_altitude_m, 0.0,
-                    30000.0, low_open=True)
+        check_range(
+            "reward.altitude.safe_altitude_m",
+            self.altitude.safe_altitude_m,
+            0.0,
+            30000.0,
+            low_open=True,
+        )
 
 
 def build_reward_terms(cfg: RewardConfig) -> list[RewardTerm]:

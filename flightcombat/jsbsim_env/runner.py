@@ -31,9 +31,13 @@ class EngagementResult:
 
     def summary(self) -> str:
         who = "draw" if self.winner == "draw" else f"{self.winner} wins"
-        return (f"{who} ({self.reason}) after {self.duration_s:.1f} s from {"an" if self.start[:1] in "aeiou" else "a"} {self.start} start;"
-                f" health blue {self.blue_health:.2f} red {self.red_health:.2f};"
-                f" rounds fired blue {self.blue_rounds_fired} red {self.red_rounds_fired}")
+        article = "an" if self.start[:1] in "aeiou" else "a"
+        return (
+            f"{who} ({self.reason}) after {self.duration_s:.1f} s"
+            f" from {article} {self.start} start;"
+            f" health blue {self.blue_health:.2f} red {self.red_health:.2f};"
+            f" rounds fired blue {self.blue_rounds_fired} red {self.red_rounds_fired}"
+        )
 
 
 def _act(pilot: Opponent, eng: Engagement, seat: int) -> np.ndarray:
@@ -41,10 +45,16 @@ def _act(pilot: Opponent, eng: Engagement, seat: int) -> np.ndarray:
     return pilot.act(obs, eng.views[seat])
 
 
-def fly_engagement(blue: Opponent, red: Opponent, config: DogfightConfig | None = None, *,
-                   seed: int | None = None, start: str | None = None,
-                   engagement: Engagement | None = None,
-                   on_step: Callable[[Engagement], None] | None = None) -> EngagementResult:
+def fly_engagement(
+    blue: Opponent,
+    red: Opponent,
+    config: DogfightConfig | None = None,
+    *,
+    seed: int | None = None,
+    start: str | None = None,
+    engagement: Engagement | None = None,
+    on_step: Callable[[Engagement], None] | None = None,
+) -> EngagementResult:
     """Fly until the engagement ends; ``on_step`` sees the engagement after reset and each step."""
     eng = engagement or Engagement(config)
     rng = np.random.default_rng(seed)
@@ -65,8 +75,15 @@ def fly_engagement(blue: Opponent, red: Opponent, config: DogfightConfig | None 
             break
     b, r = eng.fighters
     return EngagementResult(
-        winner=out.winner or "draw", reason=out.reason or "", duration_s=eng.step_count * eng.decision_dt_s,
-        steps=eng.step_count, start=eng.start_kind, seed=seed, blue_health=b.health,
-        red_health=r.health, blue_rounds_fired=b.profile.gun.rounds - b.gun.rounds,
-        red_rounds_fired=r.profile.gun.rounds - r.gun.rounds, returns=returns,
+        winner=out.winner or "draw",
+        reason=out.reason or "",
+        duration_s=eng.step_count * eng.decision_dt_s,
+        steps=eng.step_count,
+        start=eng.start_kind,
+        seed=seed,
+        blue_health=b.health,
+        red_health=r.health,
+        blue_rounds_fired=b.profile.gun.rounds - b.gun.rounds,
+        red_rounds_fired=r.profile.gun.rounds - r.gun.rounds,
+        returns=returns,
     )

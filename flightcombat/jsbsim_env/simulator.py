@@ -19,7 +19,6 @@ import math
 import os
 from dataclasses import dataclass
 
-
 # JSBSim prints its banner and model loading chatter unless told not to before the first
 # executive is created.
 os.environ.setdefault("JSBSIM_DEBUG", "0")
@@ -172,8 +171,9 @@ class TrimTable:
             )
         return values
 
-    def _solve(self, fdm: jsbsim.FGFDMExec, altitude_m: float, speed_mps: float
-               ) -> tuple[float, float, float, float]:
+    def _solve(
+        self, fdm: jsbsim.FGFDMExec, altitude_m: float, speed_mps: float
+    ) -> tuple[float, float, float, float]:
         profile, frame = self._profile, self._frame
         fdm["ic/lat-geod-rad"] = frame.lat0_rad
         fdm["ic/long-gc-rad"] = frame.lon0_rad
@@ -211,9 +211,26 @@ class TrimTable:
         v10, v11 = self._node(i + 1, j), self._node(i + 1, j + 1)
         w00, w01, w10, w11 = (1 - fx) * (1 - fy), (1 - fx) * fy, fx * (1 - fy), fx * fy
         return tuple(  # type: ignore[return-value]
-            w00 * a + w01 * b + w10 * c + w11 * d for a, b, c, d in zip(v00, v01, v10, v11)
+            w00 * a + w01 * b + w10 * c + w11 * d
+            for a, b, c, d in zip(v00, v01, v10, v11, strict=True)
         )
 
+
+#: Initial-condition properties a reset writes (after the canonical ones).
+_IC_PROPERTIES = (
+    "ic/lat-geod-rad",
+    "ic/long-gc-rad",
+    "ic/h-sl-ft",
+    "ic/phi-rad",
+    "ic/theta-rad",
+    "ic/psi-true-rad",
+    "ic/u-fps",
+    "ic/v-fps",
+    "ic/w-fps",
+    "ic/p-rad_sec",
+    "ic/q-rad_sec",
+    "ic/r-rad_sec",
+)
 
 #: Written before every reset's initial conditions, so that they never depend on the last ones.
 _CANONICAL_IC = (
@@ -264,8 +281,9 @@ class Simulator:
         sim_rate_hz: JSBSim integration rate (default 120 Hz, the models' own).
     """
 
-    def __init__(self, profile: AircraftProfile, frame: EnuFrame,
-                 sim_rate_hz: float = DEFAULT_SIM_RATE_HZ) -> None:
+    def __init__(
+        self, profile: AircraftProfile, frame: EnuFrame, sim_rate_hz: float = DEFAULT_SIM_RATE_HZ
+    ) -> None:
         self.profile = profile
         self.frame = frame
         self.dt_s = 1.0 / sim_rate_hz
@@ -288,6 +306,10 @@ class Simulator:
             node(f"fcs/throttle-cmd-norm[{i}]").set_double_value for i in range(n_engines)
         )
         self._pitch_trim_setter = node("fcs/pitch-trim-cmd-norm").set_double_value
+        self._ic_setters = {
+            name: node(name).set_double_value
+            for name in {n for n, _ in _CANONICAL_IC} | set(_IC_PROPERTIES)
+        }
         self._speedbrake_pos = node("fcs/speedbrake-pos-norm").get_double_value
         self._throttle_pos = node("fcs/throttle-pos-norm").get_double_value
         self._run = fdm.run
@@ -297,8 +319,13 @@ class Simulator:
         self.state = AircraftState()
         self.trim_table: TrimTable | None = None
         if profile.trim:
-            key = (profile.jsbsim_model, profile.envelope, self.dt_s, frame.lat0_rad,
-                   frame.lon0_rad)
+            key = (
+                profile.jsbsim_model,
+                profile.envelope,
+                self.dt_s,
+                frame.lat0_rad,
+                frame.lon0_rad,
+            )
             table = _TRIM_CACHE.get(key)
             if table is None:
                 table = _TRIM_CACHE[key] = TrimTable(profile, frame, sim_rate_hz)
@@ -341,26 +368,28 @@ class Simulator:
         )
         self._trim_throttle = throttle
         self._trim_pitch = pitch_trim
-        # Why two passes, a canonical state, body velocities and run_ic: a reset must not
+        # Why a canonical state, body velocities, two resets and run_ic: a reset must not
         # depend on the executive's history (same seed, same trajectory). Measured on the
         # f16: JSBSim's initial-condition object derives each value from those it held
         # before; reset_to_initial_conditions computes the first derivatives with the gear
-        # down and the controls zeroed, which the integrators carry into the first steps;
-        # and some FCS states survive a reset. One pass left fresh and used executives
-        # millimetres apart after 20 s; this sequence leaves them bit-identical in position
-        # (a 1e-15 rad residue in roll remains, from FCS states JSBSim does not reset).
-        for _ in range(2):
+        # down and the controls zeroed, which the integrators carry into the first steps
+        # (run_ic after the configuration recomputes them); and some FCS states survive a
+        # single reset. One plain reset left fresh and used executives millimetres apart
+        # after 20 s; this sequence leaves them bit-identical in position after 20 s (a
+        # 1e-14 rad residue in roll remains, from FCS states JSBSim does not reset).
+        set_ic = self._ic_setters
+        for _ in range(2):  # see above: an extra reset makes the next one history-free
             for name, value in _CANONICAL_IC:
-                fdm[name] = value
+                set_ic[name](value)
             for name, value in ic_values:
-                fdm[name] = value
+                set_ic[name](value)
             fdm.reset_to_initial_conditions(0)
-            # The reset zeroes every fcs/*-cmd-norm: controls go in after it.
-            fdm["propulsion/set-running"] = -1
-            self._gear_up()
-            self._pitch_trim_setter(pitch_trim)
-            self.set_controls(throttle, 0.0, 0.0, 0.0, 0.0)
-            fdm.run_ic()
+        # The reset zeroes every fcs/*-cmd-norm: controls go in after it.
+        fdm["propulsion/set-running"] = -1
+        self._gear_up()
+        self._pitch_trim_setter(pitch_trim)
+        self.set_controls(throttle, 0.0, 0.0, 0.0, 0.0)
+        fdm.run_ic()
         return self.read_state()
 
     def _gear_up(self) -> None:
@@ -379,8 +408,9 @@ class Simulator:
         return self._trim_throttle
 
     # -- controls and stepping ------------------------------------------------------------
-    def set_controls(self, throttle: float, speedbrake: float, elevator: float, rudder: float,
-                     aileron: float) -> None:
+    def set_controls(
+        self, throttle: float, speedbrake: float, elevator: float, rudder: float, aileron: float
+    ) -> None:
         """Write the five normalised JSBSim commands (no clipping here: see ``actions``)."""
         for set_throttle in self._throttle_setters:
             set_throttle(throttle)
@@ -398,8 +428,28 @@ class Simulator:
 
     def read_state(self) -> AircraftState:
         """Read the executive into :attr:`state` (SI units, ENU frame) and return it."""
-        (lat, lon, h_ft, agl_ft, vn, ve, vd, phi, theta, psi, vt, vc, mach, alpha, beta, nz,
-         p, q, r, t) = (g() for g in self._state_getters)
+        (
+            lat,
+            lon,
+            h_ft,
+            agl_ft,
+            vn,
+            ve,
+            vd,
+            phi,
+            theta,
+            psi,
+            vt,
+            vc,
+            mach,
+            alpha,
+            beta,
+            nz,
+            p,
+            q,
+            r,
+            t,
+        ) = (g() for g in self._state_getters)
         s = self.state
         alt_m = h_ft * FT_TO_M
         s.east_m, s.north_m, s.up_m = self.frame.geodetic_to_enu(lat, lon, alt_m)
@@ -418,7 +468,9 @@ class Simulator:
         s.lat_rad, s.lon_rad = lat, lon
         s.time_s = t
         # One NaN anywhere spreads through the whole state within a second; catch it here.
-        s.finite = math.isfinite(h_ft + vn + ve + vd + phi + theta + psi + vt + alpha + nz + p + q + r)
+        s.finite = math.isfinite(
+            h_ft + vn + ve + vd + phi + theta + psi + vt + alpha + nz + p + q + r
+        )
         return s
 
     # -- extras used by tests, tools and the autopilot --------------------------------------

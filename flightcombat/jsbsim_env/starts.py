@@ -1,11 +1,11 @@
 """Initial geometries of a 1v1 engagement, from the first seat's ("blue") point of view.
 
-| kind        | blue                         | red                                  | AA, ATA of blue |
-|-------------|------------------------------|--------------------------------------|-----------------|
-| `offensive` | behind red, pointing at it   | ahead, flying away                   | ~0, ~0          |
-| `defensive` | ahead of red, flying away    | behind blue, pointing at it          | ~180, ~180      |
-| `neutral`   | line abreast, same heading   | on blue's left or right (random)     | ~90, ~90        |
-| `head_on`   | pointing at red              | pointing at blue                     | ~180, ~0        |
+| kind        | blue                       | red                            | blue's AA, ATA |
+|-------------|----------------------------|--------------------------------|----------------|
+| `offensive` | behind red, pointing at it | ahead, flying away             | ~0, ~0         |
+| `defensive` | ahead of red, flying away  | behind blue, pointing at it    | ~180, ~180     |
+| `neutral`   | line abreast, same heading | on blue's left or right        | ~90, ~90       |
+| `head_on`   | pointing at red            | pointing at blue               | ~180, ~0       |
 
 The range is uniform in [range_min_m, range_max_m]; each aircraft's altitude and speed are
 uniform within its envelope (the altitude gap capped at ``max_altitude_gap_m``); headings get
@@ -53,9 +53,13 @@ class StartConfig:
         check_range("start.max_altitude_gap_m", self.max_altitude_gap_m, 0.0, 20000.0)
 
 
-def sample_start(rng: np.random.Generator, cfg: StartConfig, blue: AircraftProfile,
-                 red: AircraftProfile, kind: str | None = None
-                 ) -> tuple[str, InitialCondition, InitialCondition]:
+def sample_start(
+    rng: np.random.Generator,
+    cfg: StartConfig,
+    blue: AircraftProfile,
+    red: AircraftProfile,
+    kind: str | None = None,
+) -> tuple[str, InitialCondition, InitialCondition]:
     """Draw (kind, blue start, red start). ``kind`` forces a geometry; else uniform."""
     if kind is None:
         kind = cfg.kinds[int(rng.integers(len(cfg.kinds)))]

@@ -96,8 +96,14 @@ class Killed:
 
 def default_conditions(limits: Limits, arena: Arena) -> tuple:
     """In priority order: a crash outranks a floor violation outranks the rest."""
-    return (Crash(limits), AltitudeFloor(limits), OverG(limits), Stall(limits),
-            OutOfArena(arena), Killed())
+    return (
+        Crash(limits),
+        AltitudeFloor(limits),
+        OverG(limits),
+        Stall(limits),
+        OutOfArena(arena),
+        Killed(),
+    )
 
 
 def first_reason(conditions: tuple, state: AircraftState, health: float) -> str | None:

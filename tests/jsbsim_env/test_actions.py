@@ -8,7 +8,13 @@ from flightcombat.jsbsim_env.actions import action_to_controls, throttle_action,
 
 def test_mapping_table():
     assert action_to_controls(validate_action(np.array([-1, -1, 0, 0, 0.0]))) == (0, 0, 0, 0, 0)
-    assert action_to_controls(validate_action(np.array([0, 1, -1, 1, 0.5]))) == (0.5, 1.0, -1, 1, 0.5)
+    assert action_to_controls(validate_action(np.array([0, 1, -1, 1, 0.5]))) == (
+        0.5,
+        1.0,
+        -1,
+        1,
+        0.5,
+    )
     assert action_to_controls(validate_action([1, 0.01, 0, 0, 0]))[:2] == (1.0, 1.0)
     # The f16 model deploys the speedbrake only at exactly 1: no partial commands.
     assert action_to_controls(validate_action([1, 0.0, 0, 0, 0]))[1] == 0.0
@@ -16,7 +22,8 @@ def test_mapping_table():
 
 def test_out_of_range_is_clipped():
     assert validate_action(np.array([3, -7, 1.5, -1.5, 0.2], dtype=np.float32)) == pytest.approx(
-        (1, -1, 1, -1, 0.2))
+        (1, -1, 1, -1, 0.2)
+    )
 
 
 @pytest.mark.parametrize("index", range(5))

@@ -48,7 +48,9 @@ def test_unknown_opponent_is_a_clear_error():
 def test_bad_config_keys_are_named():
     with pytest.raises(ConfigError, match=r"unknown key 'env.max_duraton_s'"):
         DogfightConfig.from_dict({"max_duraton_s": 3})
-    with pytest.raises(ConfigError, match=r"env.start.kinds.*unknown start geometry 'behind'|start.kinds"):
+    with pytest.raises(
+        ConfigError, match=r"env.start.kinds.*unknown start geometry 'behind'|start.kinds"
+    ):
         DogfightConfig.from_dict({"start": {"kinds": ["behind"]}})
     with pytest.raises(ValueError, match="must divide"):
         DogfightConfig(decision_rate_hz=7.0)
@@ -99,9 +101,15 @@ def _actions(kind: str, scale: float, seed: int, n: int) -> np.ndarray:
     return np.tile(rng.choice([-1.0, 0.0, 1.0], 5), (n, 1))  # held constant
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(kind=st.sampled_from(["uniform", "bang_bang", "huge", "constant"]),
-       scale=st.floats(1.0, 1e30), seed=st.integers(0, 2**16), env_seed=st.integers(0, 2**16))
+@settings(
+    max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    kind=st.sampled_from(["uniform", "bang_bang", "huge", "constant"]),
+    scale=st.floats(1.0, 1e30),
+    seed=st.integers(0, 2**16),
+    env_seed=st.integers(0, 2**16),
+)
 def test_fuzz_random_and_extreme_actions_never_give_nan(env, kind, scale, seed, env_seed):
     """20 examples x 500 steps = 10,000 steps of random, extreme and out-of-range actions."""
     obs, _ = env.reset(seed=env_seed)
@@ -126,10 +134,12 @@ def test_nan_action_raises_and_loses_nothing(env):
 
 
 def test_time_limit_is_a_truncation_and_a_draw():
-    env = F16DogfightEnv({"max_duration_s": 2.0, "start": {"kinds": ["neutral"], "range_min_m": 4000.0}})
+    env = F16DogfightEnv(
+        {"max_duration_s": 2.0, "start": {"kinds": ["neutral"], "range_min_m": 4000.0}}
+    )
     env.reset(seed=0)
     trim = 2 * env.engagement.fighters[0].sim.trim_throttle_cmd - 1
-    for i in range(20):
+    for _ in range(20):
         _, _, term, trunc, info = env.step(np.array([trim, -1, 0, 0, 0], dtype=np.float32))
     assert trunc and not term
     assert info["reason"] == "time_limit" and info["winner"] == "draw"
@@ -146,7 +156,12 @@ def test_start_geometries(kind):
     assert 1000.0 <= info["range_m"] <= 5000.0 + 1.0
     aa, ata = info["aa_deg"], info["ata_deg"]
     jitter = 15 + 10  # heading jitter plus the altitude offset's share
-    expected = {"offensive": (0, 0), "defensive": (180, 180), "neutral": (90, 90), "head_on": (180, 0)}[kind]
+    expected = {
+        "offensive": (0, 0),
+        "defensive": (180, 180),
+        "neutral": (90, 90),
+        "head_on": (180, 0),
+    }[kind]
     assert abs(aa - expected[0]) < jitter + 15 and abs(ata - expected[1]) < jitter + 15
 
 

@@ -52,7 +52,9 @@ def test_the_speedbrake_slows_the_aircraft(f16_sim):
     for brake in (-1.0, 1.0):
         f16_sim.reset(ic)
         throttle = throttle_action(f16_sim.trim_throttle_cmd)
-        states = fly(f16_sim, lambda s, b=brake: [throttle, b, 0.0, 0.0, -2.0 * s.roll_rad], 10.0)
+        states = fly(
+            f16_sim, lambda s, b=brake, t=throttle: [t, b, 0.0, 0.0, -2.0 * s.roll_rad], 10.0
+        )
         speeds[brake] = states[-1].airspeed_mps
         if brake > 0:
             assert f16_sim.speedbrake_position_norm > 0.5

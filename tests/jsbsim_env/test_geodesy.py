@@ -20,7 +20,9 @@ def test_pole_uses_the_semi_minor_axis():
 def test_origin_maps_to_zero_and_up_is_up():
     f = EnuFrame(math.radians(37.0), math.radians(-116.0))
     assert f.geodetic_to_enu(f.lat0_rad, f.lon0_rad, 0.0) == pytest.approx((0, 0, 0), abs=1e-6)
-    assert f.geodetic_to_enu(f.lat0_rad, f.lon0_rad, 1000.0) == pytest.approx((0, 0, 1000), abs=1e-6)
+    assert f.geodetic_to_enu(f.lat0_rad, f.lon0_rad, 1000.0) == pytest.approx(
+        (0, 0, 1000), abs=1e-6
+    )
 
 
 def test_a_point_north_is_north_and_below_the_tangent_plane():
@@ -52,7 +54,8 @@ def test_ecef_round_trip(lat, lon, alt):
 def test_velocity_rotation_is_identity_at_the_origin_and_small_far_away():
     f = EnuFrame(math.radians(37.0), math.radians(-116.0))
     assert f.ned_velocity_to_enu(f.lat0_rad, f.lon0_rad, 100.0, 50.0, -10.0) == pytest.approx(
-        (50.0, 100.0, 10.0), abs=1e-9)
+        (50.0, 100.0, 10.0), abs=1e-9
+    )
     lat, lon, _ = f.enu_to_geodetic(0.0, 20_000.0, 0.0)
     e, n, u = f.ned_velocity_to_enu(lat, lon, 300.0, 0.0, 0.0)
     # 20 km north the local north tilts down by 20 km / R ~ 3.1 mrad in the origin frame.

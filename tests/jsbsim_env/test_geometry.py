@@ -14,9 +14,16 @@ def aircraft(e, n, u, heading_deg, speed=250.0, pitch_deg=0.0, roll_deg=0.0):
     h = math.radians(heading_deg)
     p = math.radians(pitch_deg)
     return AircraftState(
-        east_m=e, north_m=n, up_m=u, v_east_mps=speed * math.cos(p) * math.sin(h),
-        v_north_mps=speed * math.cos(p) * math.cos(h), v_up_mps=speed * math.sin(p),
-        roll_rad=math.radians(roll_deg), pitch_rad=p, yaw_rad=h, altitude_m=u,
+        east_m=e,
+        north_m=n,
+        up_m=u,
+        v_east_mps=speed * math.cos(p) * math.sin(h),
+        v_north_mps=speed * math.cos(p) * math.cos(h),
+        v_up_mps=speed * math.sin(p),
+        roll_rad=math.radians(roll_deg),
+        pitch_rad=p,
+        yaw_rad=h,
+        altitude_m=u,
     )
 
 

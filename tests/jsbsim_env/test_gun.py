@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
+from flightcombat.jsbsim_env.engagement import Engagement
 from flightcombat.jsbsim_env.geometry import Geometry, relative_geometry
 from flightcombat.jsbsim_env.gun import Gun
 from flightcombat.jsbsim_env.profiles import load_profile
 from flightcombat.jsbsim_env.simulator import InitialCondition
-from flightcombat.jsbsim_env.engagement import Engagement
 
 
 def geometry(range_m, gun_angle_deg):
@@ -20,8 +20,12 @@ def geometry(range_m, gun_angle_deg):
 def test_no_round_outside_the_cone_or_range_band():
     gun = Gun(load_profile("f16").gun)
     spec = gun.spec
-    for g in (geometry(500, spec.cone_half_angle_deg * 1.01), geometry(spec.min_range_m * 0.9, 0),
-              geometry(spec.max_range_m * 1.01, 0), geometry(500, 90)):
+    for g in (
+        geometry(500, spec.cone_half_angle_deg * 1.01),
+        geometry(spec.min_range_m * 0.9, 0),
+        geometry(spec.max_range_m * 1.01, 0),
+        geometry(500, 90),
+    ):
         shot = gun.fire(g, 0.1)
         assert shot.rounds_fired == 0 and shot.damage == 0.0
     assert gun.rounds == spec.rounds
@@ -44,7 +48,9 @@ def test_damage_falls_off_with_angle_and_range():
     gun = Gun(load_profile("f16").gun)
     s = gun.spec
     assert gun.hit_probability(300, 0) == pytest.approx(s.hit_probability_max)
-    assert gun.hit_probability(300, 0.5 * gun.cone_half_angle_rad) == pytest.approx(0.5 * s.hit_probability_max)
+    assert gun.hit_probability(300, 0.5 * gun.cone_half_angle_rad) == pytest.approx(
+        0.5 * s.hit_probability_max
+    )
     mid = 0.5 * (s.effective_range_m + s.max_range_m)
     assert gun.hit_probability(mid, 0) == pytest.approx(0.5 * s.hit_probability_max)
 
@@ -76,4 +82,6 @@ def test_a_target_held_in_the_cone_dies_when_the_damage_model_predicts():
     assert eng.fighters[1].health == 0.0
     assert eng.fighters[0].health == 1.0  # red never had blue in its cone
     rounds_used = spec.rounds - eng.fighters[0].gun.rounds
-    assert rounds_used == pytest.approx(predicted_s * spec.rate_of_fire_rps, abs=spec.rate_of_fire_rps * 0.1)
+    assert rounds_used == pytest.approx(
+        predicted_s * spec.rate_of_fire_rps, abs=spec.rate_of_fire_rps * 0.1
+    )

@@ -19,8 +19,13 @@ def fly_red(eng, opponent, seconds, alt=5500.0, speed=240.0):
     blue = StraightOpponent()
     blue.reset(0)
     opponent.reset(1)
-    eng.reset(np.random.default_rng(0), starts=(InitialCondition(-15000, -15000, 6000, 0, 240),
-                                                  InitialCondition(0, 0, alt, 0.5, speed)))
+    eng.reset(
+        np.random.default_rng(0),
+        starts=(
+            InitialCondition(-15000, -15000, 6000, 0, 240),
+            InitialCondition(0, 0, alt, 0.5, speed),
+        ),
+    )
     states = []
     for _ in range(int(seconds * 10)):
         out = eng.step(blue.act(None, eng.views[0]), opponent.act(None, eng.views[1]))

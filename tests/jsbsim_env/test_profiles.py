@@ -23,7 +23,7 @@ def test_unknown_aircraft_names_the_choices():
 
 
 def test_bad_key_and_bad_range_are_named(tmp_path):
-    good = (load_profile("f16").source)
+    good = load_profile("f16").source
     text = open(good).read()
     bad_key = tmp_path / "bad_key.toml"
     bad_key.write_text(text.replace("rounds = 511", "rounds = 511\nroundz = 3"))
@@ -36,7 +36,11 @@ def test_bad_key_and_bad_range_are_named(tmp_path):
 
 
 def test_unknown_jsbsim_model_is_a_clear_error(tmp_path):
-    text = open(load_profile("f16").source).read().replace('jsbsim_model = "f16"', 'jsbsim_model = "nope"')
+    text = (
+        open(load_profile("f16").source)
+        .read()
+        .replace('jsbsim_model = "f16"', 'jsbsim_model = "nope"')
+    )
     path = tmp_path / "nope.toml"
     path.write_text(text)
     with pytest.raises(ValueError, match="could not load model 'nope'"):
@@ -49,8 +53,13 @@ def test_airframe_trims_and_holds_level_flight_for_60_s(name):
     profile = load_profile(name)
     sim = Simulator(profile, EnuFrame(math.radians(37.0), math.radians(-116.0)))
     env = profile.envelope
-    ic = InitialCondition(0.0, 0.0, 0.5 * (env.altitude_min_m + env.altitude_max_m), 0.3,
-                          0.5 * (env.speed_min_mps + env.speed_max_mps))
+    ic = InitialCondition(
+        0.0,
+        0.0,
+        0.5 * (env.altitude_min_m + env.altitude_max_m),
+        0.3,
+        0.5 * (env.speed_min_mps + env.speed_max_mps),
+    )
     s0 = sim.reset(ic)
     h0, v0 = s0.altitude_m, s0.airspeed_mps
     worst_ft = 0.0
