@@ -354,7 +354,10 @@ def load_policy(path: str | os.PathLike[str], device: str | torch.device = "cpu"
         actor = Actor(**payload["actor_kwargs"])
     except (KeyError, TypeError, ValueError) as exc:
         raise PolicyFileError(f"{path}: bad actor description ({exc})") from exc
-    check_state_dict_shapes(actor, payload["state_dict"], f"{path}: actor")
+    try:
+        check_state_dict_shapes(actor, payload["state_dict"], "actor")
+    except ValueError as exc:
+        raise PolicyFileError(f"{path}: {exc}") from exc
     actor.load_state_dict(payload["state_dict"])
     try:
         return Policy(actor, payload.get("obs_normaliser"), payload.get("metadata") or {}, device)

@@ -1,0 +1,159 @@
+"""TD3Agent: the update is TD3's (clipped double Q, smoothing, delay, Polyak) and it learns."""
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+
+from flightcombat.td3 import Actor, Batch, TD3Agent, TD3Config, TwinCritic
+
+OBS, ACT = 5, 2
+
+
+def _batch(n=128, seed=0, demo=None, smooth=False):
+    """Random transitions; ``smooth``: rewards and actions are smooth functions of obs (learnable)."""
+    g = torch.Generator().manual_seed(seed)
+    obs = torch.randn(n, OBS, generator=g)
+    actions = torch.rand(n, ACT, generator=g) * 4 - 2
+    rewards = torch.randn(n, generator=g)
+    if smooth:
+        actions, rewards = 1.5 * torch.tanh(obs[:, :ACT]), obs[:, 0] - 0.5 * obs[:, 1] ** 2
+    return Batch(obs, actions, rewards, torch.randn(n, OBS, generator=g),
+                 (torch.rand(n, generator=g) < 0.1).float(), demo)
+
+
+def _agent(**kw):
+    cfg = TD3Config(hidden_sizes=(32, 32), batch_size=128, **kw)
+    return TD3Agent(OBS, ACT, [-2.0, -2.0], [2.0, 2.0], cfg, seed=0)
+
+
+def test_batched_critics_equal_two_separate_mlps():
+    critic = TwinCritic(OBS, ACT, (16, 8))
+    obs, act = torch.randn(10, OBS), torch.rand(10, ACT) * 2 - 1
+    q = critic(obs, act)
+    assert q.shape == (2, 10)
+    x = torch.cat([obs, act], 1)
+    for k in range(2):
+        h = x
+        for i, (w, b) in enumerate(zip(critic.weights, critic.biases, strict=True)):
+            h = h @ w[k] + b[k]
+            if i < 2:
+                h = torch.relu(h)
+        torch.testing.assert_close(q[k], h.squeeze(-1))
+    torch.testing.assert_close(critic.q1(obs, act), q[0])
+
+
+def test_actor_respects_asymmetric_bounds():
+    actor = Actor(OBS, 3, (16,), action_low=[-1, 0, 10], action_high=[1, 5, 20])
+    a = actor(torch.randn(1000, OBS) * 100)
+    lo, hi = torch.tensor([-1.0, 0, 10]), torch.tensor([1.0, 5, 20])
+    assert torch.all(a >= lo) and torch.all(a <= hi)
+    with pytest.raises(ValueError, match="finite"):
+        Actor(OBS, 1, (8,), action_low=-np.inf, action_high=1)
+
+
+def test_act_noise_is_clipped_to_bounds():
+    agent = _agent()
+    a = agent.act(np.random.default_rng(0).standard_normal((500, OBS)), noise=5.0)
+    assert a.shape == (500, ACT) and a.min() >= -2 and a.max() <= 2
+    assert agent.act(np.zeros(OBS)).shape == (ACT,)
+    with pytest.raises(ValueError, match="obs of shape"):
+        agent.act(np.zeros(OBS + 1))
+
+
+def test_critic_loss_is_the_clipped_double_q_target():
+    agent = _agent(target_noise=0.0, gamma=0.9)
+    batch = _batch()
+    a = (batch.actions - agent.action_bias) / agent.action_scale
+    with torch.no_grad():
+        q_next = agent.critic_target(batch.next_obs, agent.actor_target.normalised(batch.next_obs))
+        y = batch.rewards + 0.9 * (1 - batch.terminations) * torch.minimum(q_next[0], q_next[1])
+        q = agent.critic(batch.obs, a)
+        expected = ((q[0] - y) ** 2).mean() + ((q[1] - y) ** 2).mean()
+    metrics = agent.update(batch)
+    torch.testing.assert_close(metrics["critic_loss"], expected)
+
+
+def test_delayed_actor_and_polyak_targets():
+    agent = _agent(policy_delay=2, tau=0.1)
+    batch = _batch()
+    m0 = agent.update(batch)  # update 0: critic + actor + targets
+    assert "actor_loss" in m0
+    actor_before = copy.deepcopy(agent.actor.state_dict())
+    targets_before = copy.deepcopy(agent.critic_target.state_dict())
+    m1 = agent.update(batch)  # update 1: critic only
+    assert "actor_loss" not in m1
+    for k, v in agent.actor.state_dict().items():
+        torch.testing.assert_close(v, actor_before[k])
+    for k, v in agent.critic_target.state_dict().items():
+        torch.testing.assert_close(v, targets_before[k])
+    agent.update(batch)  # update 2: targets move by tau toward the online nets
+    for (k, t_new), c in zip(agent.critic_target.state_dict().items(), agent.critic.state_dict().values(),
+                             strict=True):
+        torch.testing.assert_close(t_new, 0.9 * targets_before[k] + 0.1 * c)
+
+
+def test_actor_loss_leaves_critic_gradients_alone():
+    agent = _agent()
+    agent.update(_batch())
+    # After an actor step the critic's grads are those of the critic loss alone: recompute.
+    grads = [p.grad.clone() for p in agent.critic.parameters()]
+    assert all(g is not None for g in grads)
+    pi = agent.actor.normalised(_batch().obs)
+    agent.critic.q1(_batch().obs, pi).mean().backward()
+    for g, p in zip(grads, agent.critic.parameters(), strict=True):
+        torch.testing.assert_close(p.grad, g)
+
+
+def test_a_few_hundred_updates_lower_the_critic_loss_on_a_fixed_batch():
+    torch.manual_seed(0)
+    agent = _agent(critic_lr=1e-3)
+    batch = _batch(256, smooth=True)
+    losses = [float(agent.update(batch)["critic_loss"]) for _ in range(300)]
+    first, last = np.mean(losses[:10]), np.mean(losses[-10:])
+    assert last < 0.3 * first, (first, last)
+
+
+@pytest.mark.parametrize("mode", ["td3bc", "q_filter"])
+def test_behaviour_cloning_term_pulls_the_actor_to_demo_actions(mode):
+    torch.manual_seed(0)
+    agent = _agent(bc=mode, bc_weight=10.0, actor_lr=1e-3, critic_lr=1e-3, gamma=0.0)
+    base = _batch(256)
+    expert = 1.5 * torch.tanh(base.obs[:, :ACT])  # the demonstrator's (learnable) policy
+    is_demo = torch.arange(256) < 128
+    actions = torch.where(is_demo[:, None], expert, base.actions)
+    # Reward for acting like the expert, so the critic rates demo actions higher (Q-filter).
+    rewards = -((actions - expert) ** 2).sum(1)
+    batch = base._replace(actions=actions, rewards=rewards, is_demo=is_demo)
+    target = expert / agent.action_scale
+
+    def mse():
+        with torch.no_grad():
+            return float(((agent.actor.normalised(batch.obs) - target) ** 2).mean())
+
+    before = mse()
+    seen_bc = False
+    for _ in range(400):
+        seen_bc |= "bc_loss" in agent.update(batch)
+    assert seen_bc
+    assert mse() < 0.3 * before, (before, mse())
+
+
+def test_state_dict_round_trip_continues_identically():
+    a = _agent()
+    for i in range(5):
+        a.update(_batch(seed=i))
+    b = _agent(tau=0.005)
+    b.load_state_dict(copy.deepcopy(a.state_dict()))
+    for i in range(4):
+        ma, mb = a.update(_batch(seed=10 + i)), b.update(_batch(seed=10 + i))
+        torch.testing.assert_close(ma["critic_loss"], mb["critic_loss"], rtol=0, atol=0)
+    np.testing.assert_array_equal(a.act(np.ones(OBS), noise=0.3), b.act(np.ones(OBS), noise=0.3))
+
+
+def test_wrong_shape_state_is_named():
+    small = _agent()
+    big = TD3Agent(OBS, ACT, -2.0, 2.0, TD3Config(hidden_sizes=(64, 64)))
+    with pytest.raises(ValueError, match=r"actor does not match: .*net.0.weight: file has \(32, 5\), this config builds \(64, 5\)"):
+        big.load_state_dict(small.state_dict())
