@@ -87,6 +87,13 @@ def main() -> None:
         f"  reset          {reset_ms:8.3f} ms      (target < {RESET_TARGET_MS} ms:"
         f" {'met' if reset_ms < RESET_TARGET_MS else 'MISSED'})"
     )
+    # A load-independent view of the reset: its cost in bare run() calls of the same run.
+    # DESIGN.md measures run() at ~25 us on a quiet machine, so 1 ms is ~40 of them.
+    run_us = floor_us / (2 * substeps)
+    print(
+        f"  reset          {reset_ms * 1e3 / run_us:8.1f} run() calls (1 ms = {1e3 / 25:.0f}"
+        " at the quiet-machine 25 us)"
+    )
     steps_per_s = 1.0 / statistics.median(steps)
     print(
         f"  env steps/s    {steps_per_s:8.0f}"
