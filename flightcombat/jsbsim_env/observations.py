@@ -270,3 +270,46 @@ def describe_preset(name: str) -> str:
             f" [{f.low / f.scale:.4g}, {f.high / f.scale:.4g}] |"
         )
     return "\n".join(lines)
+
+
+# -- policy files ------------------------------------------------------------------------------
+#: Metadata keys a policy trained on these observations carries, so that whoever loads it can
+#: check it sees what it was trained on (a mismatch is garbage in, garbage out).
+OBSERVATION_PRESET_KEY = "observation_preset"
+OBSERVATION_FIELDS_KEY = "observation_fields"
+ACTION_FIELDS_KEY = "action_fields"
+
+
+def observation_metadata(preset: str) -> dict:
+    """The metadata a policy trained on ``preset`` observations must carry."""
+    from flightcombat.jsbsim_env.actions import ACTION_FIELDS
+
+    return {
+        OBSERVATION_PRESET_KEY: preset,
+        OBSERVATION_FIELDS_KEY: [f.name for f in get_preset(preset)],
+        ACTION_FIELDS_KEY: list(ACTION_FIELDS),
+    }
+
+
+def check_observation_metadata(metadata: dict, preset: str, source: str) -> None:
+    """Raise ``ValueError`` unless ``metadata`` says the policy was trained on ``preset``."""
+    expected = observation_metadata(preset)
+    missing = [k for k in expected if k not in metadata]
+    if missing:
+        raise ValueError(
+            f"{source}: the policy's metadata lacks {', '.join(missing)}, so nothing says it"
+            f" was trained on the {preset!r} observations; re-save it with"
+            " flightcombat.jsbsim_env.observations.observation_metadata(preset)"
+        )
+    if metadata[OBSERVATION_PRESET_KEY] != preset:
+        raise ValueError(
+            f"{source}: the policy was trained on the {metadata[OBSERVATION_PRESET_KEY]!r}"
+            f" observation preset, this env uses {preset!r}; set the env's observation to"
+            f" {metadata[OBSERVATION_PRESET_KEY]!r} or use a policy trained on {preset!r}"
+        )
+    for key in (OBSERVATION_FIELDS_KEY, ACTION_FIELDS_KEY):
+        if list(metadata[key]) != expected[key]:
+            raise ValueError(
+                f"{source}: the policy's {key} {list(metadata[key])} differ from this env's"
+                f" {expected[key]}: it was trained on another version of the env"
+            )

@@ -1,0 +1,52 @@
+"""A saved policy (a behavioural clone or a TD3 actor) as an ``Opponent`` of the dogfight env.
+
+``gymnasium.make("flightcombat/F16Dogfight-v0", opponent="policy:models/bc_opponent.pt")``
+lands here through ``flightcombat.envs``. The policy file's metadata must say which
+observation preset, observation fields and action fields it was trained on; a policy from
+another preset or another version of the env is refused with a clear error, never flown on
+garbage inputs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from flightcombat.jsbsim_env.actions import ACTION_DIM
+from flightcombat.jsbsim_env.engagement import DogfightConfig
+from flightcombat.jsbsim_env.observations import check_observation_metadata, get_preset
+from flightcombat.jsbsim_env.seat import SeatView
+from flightcombat.td3.networks import load_policy
+
+
+class PolicyOpponent:
+    """Flies a seat with a saved deterministic policy on that seat's observation.
+
+    Args:
+        path: a policy file written by ``flightcombat.td3.save_policy`` (clones and TD3
+            actors alike), whose metadata carries ``observation_metadata(preset)``.
+        config: the env's config; its observation preset is checked against the policy's.
+    """
+
+    uses_observation = True
+
+    def __init__(self, path: str | Path, config: DogfightConfig | None = None) -> None:
+        self.path = Path(path)
+        self.policy = load_policy(self.path)
+        preset = (config or DogfightConfig()).observation
+        check_observation_metadata(self.policy.metadata, preset, str(self.path))
+        n_fields = len(get_preset(preset))
+        if self.policy.obs_dim != n_fields or self.policy.act_dim != ACTION_DIM:
+            raise ValueError(
+                f"{self.path}: the policy maps {self.policy.obs_dim} observations to"
+                f" {self.policy.act_dim} actions; the {preset!r} env has {n_fields} and"
+                f" {ACTION_DIM}"
+            )
+        self.name = f"policy:{self.path}"
+
+    def reset(self, seed: int | None = None) -> None:
+        pass  # deterministic
+
+    def act(self, observation: np.ndarray, view: SeatView) -> np.ndarray:
+        return self.policy(observation)

@@ -1,0 +1,71 @@
+"""Saved policies plug into the dogfight env as opponents, checked against its observations."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import flightcombat  # noqa: F401
+from flightcombat.bc.policy_opponent import PolicyOpponent
+from flightcombat.jsbsim_env.observations import get_preset, observation_metadata
+from flightcombat.td3.networks import Actor, save_policy
+
+
+def _save(tmp_path, preset="egocentric", obs_dim=None, metadata=None, name="p.pt"):
+    obs_dim = obs_dim or len(get_preset(preset))
+    actor = Actor(obs_dim, 5, (32, 32), -np.ones(5), np.ones(5))
+    path = tmp_path / name
+    meta = observation_metadata(preset) if metadata is None else metadata
+    save_policy(path, actor, None, meta)
+    return path
+
+
+def test_a_policy_flies_the_opponent_seat(tmp_path):
+    path = _save(tmp_path)
+    env = gym.make("flightcombat/F16Dogfight-v0", opponent=f"policy:{path}", max_duration_s=5.0)
+    opp = env.unwrapped.opponent
+    assert isinstance(opp, PolicyOpponent)
+    env.reset(seed=0)
+    for _ in range(10):
+        env.step(np.zeros(5, dtype=np.float32))
+    # The opponent acted on its own seat's observation: same policy, same input, same output.
+    obs = env.unwrapped.opponent_observation
+    assert obs is not None and obs.shape == (len(get_preset("egocentric")),)
+    np.testing.assert_array_equal(opp.act(obs, None), opp.policy(obs))
+
+
+def test_a_policy_from_another_preset_is_refused(tmp_path):
+    path = _save(tmp_path, preset="paper")
+    with pytest.raises(
+        ValueError, match=r"trained on the 'paper' observation preset.*'egocentric'"
+    ):
+        gym.make("flightcombat/F16Dogfight-v0", opponent=f"policy:{path}")
+    # ... and accepted by an env with that preset.
+    env = gym.make("flightcombat/F16Dogfight-v0", opponent=f"policy:{path}", observation="paper")
+    assert isinstance(env.unwrapped.opponent, PolicyOpponent)
+
+
+def test_a_policy_without_observation_metadata_is_refused(tmp_path):
+    path = _save(tmp_path, metadata={})
+    with pytest.raises(ValueError, match="metadata lacks observation_preset"):
+        PolicyOpponent(path)
+
+
+def test_changed_fields_are_refused(tmp_path):
+    meta = observation_metadata("egocentric")
+    meta["observation_fields"] = meta["observation_fields"][::-1]
+    with pytest.raises(ValueError, match="another version of the env"):
+        PolicyOpponent(_save(tmp_path, metadata=meta))
+
+
+def test_wrong_width_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="maps 7 observations"):
+        PolicyOpponent(_save(tmp_path, obs_dim=7))
+
+
+def test_missing_and_corrupt_files_are_clear_errors(tmp_path):
+    with pytest.raises(ValueError, match="no such policy file"):
+        PolicyOpponent(tmp_path / "nope.pt")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a torch file")
+    with pytest.raises(ValueError, match="not a readable policy file"):
+        PolicyOpponent(bad)
