@@ -193,7 +193,8 @@ def main() -> None:
     torch.manual_seed(0)
     print(
         f"torch {torch.__version__}, {threads} threads, {os.cpu_count()} CPUs, batch {args.batch}, "
-        f"obs {args.obs_dim}, act {args.act_dim}, {args.updates} updates x {args.rounds} rounds (medians)"
+        f"obs {args.obs_dim}, act {args.act_dim}, {args.updates} updates x "
+        f"{args.rounds} rounds (medians)"
     )
     data = _fill(50_000, args.obs_dim, args.act_dim)
     for hidden in (int(s) for s in args.sizes.split(",")):
@@ -212,7 +213,8 @@ def main() -> None:
         med = {k: statistics.median(v) for k, v in rates.items()}
         print(f"\n{hidden}x{hidden}:")
         print(
-            f"  flightcombat sample+update {med['ours']:8.1f} updates/s  ({1e3 / med['ours']:.2f} ms)"
+            f"  flightcombat sample+update {med['ours']:8.1f} updates/s  "
+            f"({1e3 / med['ours']:.2f} ms)"
         )
         print(
             f"  flightcombat update only   {med['ours_update_only']:8.1f} updates/s  "
@@ -220,12 +222,14 @@ def main() -> None:
         )
         if "sb3" in med:
             print(
-                f"  stable-baselines3 TD3      {med['sb3']:8.1f} updates/s  ({1e3 / med['sb3']:.2f} ms)"
+                f"  stable-baselines3 TD3      {med['sb3']:8.1f} updates/s  "
+                f"({1e3 / med['sb3']:.2f} ms)"
             )
         else:
             print("  stable-baselines3 TD3      not installed (pip install stable-baselines3)")
         print(
-            f"  matmul floor               {med['floor']:8.1f} updates/s  ({1e3 / med['floor']:.2f} ms)"
+            f"  matmul floor               {med['floor']:8.1f} updates/s  "
+            f"({1e3 / med['floor']:.2f} ms)"
         )
         if "sb3" in med:
             r = med["ours"] / med["sb3"]

@@ -147,7 +147,8 @@ class TD3Agent:
         x2 = x.reshape(1, -1) if single else x
         if x2.ndim != 2 or x2.shape[1] != self.obs_dim:
             raise ValueError(
-                f"TD3Agent.act: obs of shape {x.shape}, expected ({self.obs_dim},) or (N, {self.obs_dim})"
+                f"TD3Agent.act: obs of shape {x.shape}, expected ({self.obs_dim},) or "
+                f"(N, {self.obs_dim})"
             )
         a = (
             self.actor.normalised(self._normalise(torch.as_tensor(x2, device=self.device)))

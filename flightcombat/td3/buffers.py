@@ -99,7 +99,8 @@ class ReplayBuffer:
         actions = np.asarray(actions, dtype=np.float32)
         if obs.ndim != 2 or actions.ndim != 2 or len(obs) == 0:
             raise ValueError(
-                f"from_arrays: obs and actions must be non-empty 2-D arrays, got {obs.shape}, {actions.shape}"
+                "from_arrays: obs and actions must be non-empty 2-D arrays, got "
+                f"{obs.shape}, {actions.shape}"
             )
         buf = cls(len(obs), obs.shape[1], actions.shape[1], device=device, seed=seed)
         buf.add(obs, actions, rewards, next_obs, terminations)
@@ -428,7 +429,8 @@ class HerReplayBuffer:
                 val = np.full(len(idx), val, dtype=np.float32)
             if val.shape != (len(idx),):
                 raise ValueError(
-                    f"HerReplayBuffer: {name} returned shape {val.shape} for a batch of {len(idx)}; "
+                    f"HerReplayBuffer: {name} returned shape {val.shape} for a batch of "
+                    f"{len(idx)}; "
                     "it must be vectorised over the leading axis"
                 )
             out.append(val)
@@ -504,7 +506,8 @@ class DemoSeededReplayBuffer:
         )
         if (demos.obs_dim, demos.act_dim) != (online_dim, online.act_dim):
             raise ValueError(
-                f"DemoSeededReplayBuffer: demos have obs/act dims ({demos.obs_dim}, {demos.act_dim}), "
+                f"DemoSeededReplayBuffer: demos have obs/act dims ({demos.obs_dim}, "
+                f"{demos.act_dim}), "
                 f"the online buffer ({online_dim}, {online.act_dim})"
             )
         self.online, self.demos, self.demo_share = online, demos, float(demo_share)

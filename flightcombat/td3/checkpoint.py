@@ -61,13 +61,15 @@ def read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for truncated or foreign files
         raise CheckpointError(
-            f"{path}: corrupt or not a checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0][:200]})"
+            f"{path}: corrupt or not a checkpoint ({type(exc).__name__}: "
+            f"{str(exc).splitlines()[0][:200]})"
         ) from exc
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{path}: not a flightcombat TD3 checkpoint (format tag missing)")
     if payload.get("version") != CHECKPOINT_FORMAT_VERSION:
         raise CheckpointError(
-            f"{path}: checkpoint format version {payload.get('version')}, this code reads {CHECKPOINT_FORMAT_VERSION}"
+            f"{path}: checkpoint format version {payload.get('version')}, this code "
+            f"reads {CHECKPOINT_FORMAT_VERSION}"
         )
     return payload
 

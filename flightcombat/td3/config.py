@@ -37,7 +37,9 @@ def _choices(*values: str) -> dict[str, Any]:
 def _describe_range(lo: float | None, hi: float | None, lo_open: bool, hi_open: bool) -> str:
     left = "-inf" if lo is None else f"{lo}"
     right = "inf" if hi is None else f"{hi}"
-    return f"{'(' if lo_open or lo is None else '['}{left}, {right}{')' if hi_open or hi is None else ']'}"
+    opening = "(" if lo_open or lo is None else "["
+    closing = ")" if hi_open or hi is None else "]"
+    return f"{opening}{left}, {right}{closing}"
 
 
 class _Validated:
@@ -86,7 +88,7 @@ class _Validated:
 
 
 def _coerce(section: str, key: str, value: Any, hint: Any) -> Any:
-    """Check ``value`` against the annotation and convert benign forms (int -> float, list -> tuple)."""
+    """Check ``value`` against its annotation; convert int -> float and list -> tuple."""
     where = f"[{section}] {key}"
     origin, args = get_origin(hint), get_args(hint)
     if value is None:

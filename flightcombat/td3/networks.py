@@ -231,7 +231,8 @@ class ObsNormaliser:
         var = np.asarray(stats["var"], dtype=np.float64)
         if mean.shape != (self.dim,) or var.shape != (self.dim,):
             raise ValueError(
-                f"ObsNormaliser: stats have shape {mean.shape}, this normaliser expects ({self.dim},)"
+                f"ObsNormaliser: stats have shape {mean.shape}, this normaliser expects "
+                f"({self.dim},)"
             )
         self.mean, self.var, self.count = mean, var, float(stats["count"])
 
@@ -348,7 +349,8 @@ def load_policy(path: str | os.PathLike[str], device: str | torch.device = "cpu"
         raise PolicyFileError(f"{path}: not a flightcombat TD3 policy file (format tag missing)")
     if payload.get("version") != POLICY_FORMAT_VERSION:
         raise PolicyFileError(
-            f"{path}: policy format version {payload.get('version')}, this code reads {POLICY_FORMAT_VERSION}"
+            f"{path}: policy format version {payload.get('version')}, this code reads "
+            f"{POLICY_FORMAT_VERSION}"
         )
     try:
         actor = Actor(**payload["actor_kwargs"])

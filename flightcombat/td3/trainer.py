@@ -123,7 +123,8 @@ def make_envs(
             mode = env.metadata.get("autoreset_mode")
             if mode not in (gym.vector.AutoresetMode.DISABLED, gym.vector.AutoresetMode.SAME_STEP):
                 raise ValueError(
-                    f"a vector env given to train() needs autoreset_mode DISABLED or SAME_STEP, got {mode}; "
+                    "a vector env given to train() needs autoreset_mode DISABLED or "
+                    f"SAME_STEP, got {mode}; "
                     "or pass a factory and set [train] num_envs"
                 )
             return env, None
@@ -178,7 +179,8 @@ def inspect_spaces(observation_space: gym.Space, action_space: gym.Space) -> Spa
         need = {"observation", "achieved_goal", "desired_goal"}
         if not need <= keys:
             raise ValueError(
-                f"a Dict observation space must be a goal space with keys {sorted(need)}, got {sorted(keys)}"
+                "a Dict observation space must be a goal space with keys "
+                f"{sorted(need)}, got {sorted(keys)}"
             )
         o = int(np.prod(observation_space["observation"].shape))
         g = int(np.prod(observation_space["desired_goal"].shape))
@@ -252,7 +254,8 @@ class _Trainer:
             self._check_same_config(checkpoint)
         elif self.ckpt_path.exists():
             raise ValueError(
-                f"{self.run_dir} already holds a run ({CHECKPOINT_NAME}); resume it or pick another run dir"
+                f"{self.run_dir} already holds a run ({CHECKPOINT_NAME}); resume it or "
+                "pick another run dir"
             )
         self.run_dir.mkdir(parents=True, exist_ok=True)
         torch.set_num_threads(train_config.torch_threads or default_torch_threads())
@@ -324,9 +327,10 @@ class _Trainer:
             term_fn = getattr(fn_env, "compute_terminated", None)
             if reward_fn is None or term_fn is None:
                 raise ValueError(
-                    "HER needs the env's vectorised compute_reward(achieved_goal, desired_goal, info) and "
-                    "compute_terminated(achieved_goal, desired_goal, info) (the Gymnasium-Robotics GoalEnv "
-                    "API) to recompute rewards and terminations of relabelled transitions; this env lacks "
+                    "HER needs the env's vectorised compute_reward(achieved_goal, desired_goal, "
+                    "info) and compute_terminated(achieved_goal, desired_goal, info) (the "
+                    "Gymnasium-Robotics GoalEnv API) to recompute rewards and terminations of "
+                    "relabelled transitions; this env lacks "
                     + ("compute_reward" if reward_fn is None else "compute_terminated")
                     + " (an env that never ends on reaching its goal returns zeros)"
                 )
@@ -441,7 +445,8 @@ class _Trainer:
         sp = ck.get("spaces", {})
         if (sp.get("obs_dim"), sp.get("act_dim")) != (self.spaces.obs_dim, self.spaces.act_dim):
             raise CheckpointError(
-                f"{path}: checkpoint is for obs/act dims ({sp.get('obs_dim')}, {sp.get('act_dim')}), "
+                f"{path}: checkpoint is for obs/act dims ({sp.get('obs_dim')}, "
+                f"{sp.get('act_dim')}), "
                 f"this env has ({self.spaces.obs_dim}, {self.spaces.act_dim})"
             )
         try:

@@ -12,15 +12,21 @@ OBS, ACT = 5, 2
 
 
 def _batch(n=128, seed=0, demo=None, smooth=False):
-    """Random transitions; ``smooth``: rewards and actions are smooth functions of obs (learnable)."""
+    """Random transitions; with ``smooth``, rewards and actions are learnable functions of obs."""
     g = torch.Generator().manual_seed(seed)
     obs = torch.randn(n, OBS, generator=g)
     actions = torch.rand(n, ACT, generator=g) * 4 - 2
     rewards = torch.randn(n, generator=g)
     if smooth:
         actions, rewards = 1.5 * torch.tanh(obs[:, :ACT]), obs[:, 0] - 0.5 * obs[:, 1] ** 2
-    return Batch(obs, actions, rewards, torch.randn(n, OBS, generator=g),
-                 (torch.rand(n, generator=g) < 0.1).float(), demo)
+    return Batch(
+        obs,
+        actions,
+        rewards,
+        torch.randn(n, OBS, generator=g),
+        (torch.rand(n, generator=g) < 0.1).float(),
+        demo,
+    )
 
 
 def _agent(**kw):
@@ -89,8 +95,9 @@ def test_delayed_actor_and_polyak_targets():
     for k, v in agent.critic_target.state_dict().items():
         torch.testing.assert_close(v, targets_before[k])
     agent.update(batch)  # update 2: targets move by tau toward the online nets
-    for (k, t_new), c in zip(agent.critic_target.state_dict().items(), agent.critic.state_dict().values(),
-                             strict=True):
+    for (k, t_new), c in zip(
+        agent.critic_target.state_dict().items(), agent.critic.state_dict().values(), strict=True
+    ):
         torch.testing.assert_close(t_new, 0.9 * targets_before[k] + 0.1 * c)
 
 
@@ -155,5 +162,9 @@ def test_state_dict_round_trip_continues_identically():
 def test_wrong_shape_state_is_named():
     small = _agent()
     big = TD3Agent(OBS, ACT, -2.0, 2.0, TD3Config(hidden_sizes=(64, 64)))
-    with pytest.raises(ValueError, match=r"actor does not match: .*net.0.weight: file has \(32, 5\), this config builds \(64, 5\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"actor does not match: .*net.0.weight: file has \(32, 5\), "
+        r"this config builds \(64, 5\)",
+    ):
         big.load_state_dict(small.state_dict())

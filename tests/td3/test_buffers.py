@@ -57,8 +57,18 @@ def test_uniform_state_dict_restores_samples():
 
 
 def _her(env, strategy="future", capacity=5000, k=4, num_envs=1, seed=0):
-    return HerReplayBuffer(capacity, 2, 2, 2, env.compute_reward, env.compute_terminated,
-                           strategy=strategy, k=k, num_envs=num_envs, seed=seed)
+    return HerReplayBuffer(
+        capacity,
+        2,
+        2,
+        2,
+        env.compute_reward,
+        env.compute_terminated,
+        strategy=strategy,
+        k=k,
+        num_envs=num_envs,
+        seed=seed,
+    )
 
 
 def _rollouts(env, buf, episodes, seed=0, toward_goal=0.0):
@@ -69,10 +79,18 @@ def _rollouts(env, buf, episodes, seed=0, toward_goal=0.0):
         obs, _ = env.reset(seed=seed * 1000 + e)
         for t in range(1000):
             direction = obs["desired_goal"] - obs["observation"]
-            a = np.clip(toward_goal * direction / 0.1 + rng.uniform(-1, 1, 2), -1, 1).astype(np.float32)
+            a = np.clip(toward_goal * direction / 0.1 + rng.uniform(-1, 1, 2), -1, 1).astype(
+                np.float32
+            )
             nxt, r, term, trunc, _ = env.step(a)
-            buf.add({k: v[None] for k, v in obs.items()}, a[None], [r], {k: v[None] for k, v in nxt.items()},
-                    [term], [trunc])
+            buf.add(
+                {k: v[None] for k, v in obs.items()},
+                a[None],
+                [r],
+                {k: v[None] for k, v in nxt.items()},
+                [term],
+                [trunc],
+            )
             obs = nxt
             if term or trunc:
                 lengths.append(t + 1)
@@ -169,8 +187,10 @@ def test_vector_envs_are_staged_per_env():
     buf = _her(env, num_envs=2)
     rng = np.random.default_rng(0)
     for t in range(7):  # env 0 ends at step 5; env 1 only via truncated at step 7
-        obs = {k: rng.standard_normal((2, 2)).astype(np.float32) for k in
-               ("observation", "achieved_goal", "desired_goal")}
+        obs = {
+            k: rng.standard_normal((2, 2)).astype(np.float32)
+            for k in ("observation", "achieved_goal", "desired_goal")
+        }
         obs["observation"][:, 0] = [0, 1]  # tag the env
         buf.add(obs, np.zeros((2, 2)), [-1, -1], obs, [False, False], [t == 4, t == 6])
     assert len(buf) == 12
@@ -180,7 +200,9 @@ def test_vector_envs_are_staged_per_env():
 
 def test_non_vectorised_compute_reward_is_a_clear_error():
     env = PointMassGoalEnv()
-    buf = HerReplayBuffer(500, 2, 2, 2, lambda a, d, i: np.zeros((len(a), 3)), env.compute_terminated)
+    buf = HerReplayBuffer(
+        500, 2, 2, 2, lambda a, d, i: np.zeros((len(a), 3)), env.compute_terminated
+    )
     _rollouts(env, buf, 3)
     with pytest.raises(ValueError, match="compute_reward returned shape .* vectorised"):
         buf.sample(8)
@@ -202,8 +224,14 @@ def test_demo_share_in_every_batch():
     online = ReplayBuffer(1000, 3, 2, seed=0)
     _fill_uniform(online, 500)
     n = 200
-    demos = ReplayBuffer.from_arrays(np.ones((n, 3)), np.full((n, 2), 0.5), np.full(n, -7.0),
-                                     np.ones((n, 3)), np.zeros(n), seed=1)
+    demos = ReplayBuffer.from_arrays(
+        np.ones((n, 3)),
+        np.full((n, 2), 0.5),
+        np.full(n, -7.0),
+        np.ones((n, 3)),
+        np.zeros(n),
+        seed=1,
+    )
     buf = DemoSeededReplayBuffer(online, demos, demo_share=0.25)
     for _ in range(5):
         b = buf.sample(64)

@@ -75,7 +75,9 @@ def test_train_config_ranges():
 def test_exploration_decay_schedule():
     fixed = TD3Config()
     assert fixed.exploration_std(0) == fixed.exploration_std(10**6) == 0.1
-    decay = TD3Config(exploration_noise=0.3, exploration_noise_final=0.1, exploration_decay_steps=1000)
+    decay = TD3Config(
+        exploration_noise=0.3, exploration_noise_final=0.1, exploration_decay_steps=1000
+    )
     assert decay.exploration_std(0) == pytest.approx(0.3)
     assert decay.exploration_std(500) == pytest.approx(0.2)
     assert decay.exploration_std(5000) == pytest.approx(0.1)

@@ -57,5 +57,7 @@ def test_tampered_shapes_are_named(tmp_path):
     payload = torch.load(path, weights_only=True)
     payload["actor_kwargs"]["hidden_sizes"] = [16]
     torch.save(payload, path)
-    with pytest.raises(PolicyFileError, match=r"net.0.weight: file has \(8, 4\), this config builds \(16, 4\)"):
+    with pytest.raises(
+        PolicyFileError, match=r"net.0.weight: file has \(8, 4\), this config builds \(16, 4\)"
+    ):
         load_policy(path)

@@ -31,13 +31,35 @@ checkpoint_every_steps = 1000
 seed = 3
 torch_threads = 1
 """
-LOSS_COLUMNS = ("actor_loss", "critic_loss", "q", "mean_reward_100", "validation_reward", "episodes", "updates")
+LOSS_COLUMNS = (
+    "actor_loss",
+    "critic_loss",
+    "q",
+    "mean_reward_100",
+    "validation_reward",
+    "episodes",
+    "updates",
+)
 
 
 def _train(config: Path, *extra: str) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "flightcombat.cli", "train", "--config", str(config), "--no-progress", *extra]
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, "OMP_NUM_THREADS": "1"})
+    cmd = [
+        sys.executable,
+        "-m",
+        "flightcombat.cli",
+        "train",
+        "--config",
+        str(config),
+        "--no-progress",
+        *extra,
+    ]
+    return subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
 
 
 def _rows(run_dir: Path) -> dict[int, dict[str, str]]:
@@ -72,7 +94,10 @@ def test_killed_run_resumes_exactly(tmp_path):
     assert reference.returncode == 0, ref_out
 
     # Same counters at the end.
-    end, ref_end = read_checkpoint(ckpt)["counters"], read_checkpoint(ref_dir / "checkpoint.pt")["counters"]
+    end, ref_end = (
+        read_checkpoint(ckpt)["counters"],
+        read_checkpoint(ref_dir / "checkpoint.pt")["counters"],
+    )
     for key in ("step", "episodes", "env_episodes", "learning_step"):
         assert end[key] == ref_end[key], key
     # One row per logged step, none lost or doubled across the kill; the losses logged after
@@ -84,4 +109,9 @@ def test_killed_run_resumes_exactly(tmp_path):
     for step in rows:
         for col in LOSS_COLUMNS:
             a, b = rows[step][col], ref_rows[step][col]
-            assert a == b or (math.isnan(float(a or "nan")) and math.isnan(float(b or "nan"))), (step, col, a, b)
+            assert a == b or (math.isnan(float(a or "nan")) and math.isnan(float(b or "nan"))), (
+                step,
+                col,
+                a,
+                b,
+            )

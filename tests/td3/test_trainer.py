@@ -22,12 +22,21 @@ from flightcombat.td3 import (
 )
 from flightcombat.td3.testing_envs import PointMassGoalEnv
 
-TINY = TD3Config(hidden_sizes=(16, 16), batch_size=32, warmup=200, warmup_unit="steps", buffer_size=5000)
+TINY = TD3Config(
+    hidden_sizes=(16, 16), batch_size=32, warmup=200, warmup_unit="steps", buffer_size=5000
+)
 
 
 def _tc(**kw):
-    base = dict(total_steps=600, validation_every_episodes=2, validation_episodes=2, log_every_steps=200,
-                checkpoint_every_steps=400, progress=False, torch_threads=1)
+    base = dict(
+        total_steps=600,
+        validation_every_episodes=2,
+        validation_episodes=2,
+        log_every_steps=200,
+        checkpoint_every_steps=400,
+        progress=False,
+        torch_threads=1,
+    )
     return TrainConfig(**{**base, **kw})
 
 
@@ -55,13 +64,20 @@ def test_pendulum_run_writes_logs_checkpoint_and_policy(tmp_path):
 
 
 def test_vector_envs(tmp_path):
-    res = train("Pendulum-v1", TINY, tmp_path / "run", train_config=_tc(num_envs=2, total_steps=800))
+    res = train(
+        "Pendulum-v1", TINY, tmp_path / "run", train_config=_tc(num_envs=2, total_steps=800)
+    )
     assert res.steps == 800 and res.episodes == 4 and res.updates == 600
 
 
 def test_goal_env_with_her_logs_success(tmp_path):
     cfg = TINY.replace(her=True, warmup=2, warmup_unit="episodes")
-    res = train(PointMassGoalEnv, cfg, tmp_path / "run", train_config=_tc(total_steps=300, log_every_steps=100))
+    res = train(
+        PointMassGoalEnv,
+        cfg,
+        tmp_path / "run",
+        train_config=_tc(total_steps=300, log_every_steps=100),
+    )
     rows = _rows(tmp_path / "run")
     assert rows[-1]["success_rate_100"] != ""
     assert any(r["validation_success_rate"] != "" for r in rows)
@@ -93,9 +109,16 @@ def test_existing_run_dir_and_missing_checkpoint(tmp_path):
 
 def test_resume_with_other_hyper_parameters_is_refused(tmp_path):
     train("Pendulum-v1", TINY, tmp_path / "run", train_config=_tc(total_steps=200))
-    with pytest.raises(CheckpointError, match=r"\[td3\] hidden_sizes: checkpoint \[16, 16\], now \[32, 32\]"):
-        train("Pendulum-v1", TINY.replace(hidden_sizes=(32, 32)), tmp_path / "run", resume=True,
-              train_config=_tc(total_steps=400))
+    with pytest.raises(
+        CheckpointError, match=r"\[td3\] hidden_sizes: checkpoint \[16, 16\], now \[32, 32\]"
+    ):
+        train(
+            "Pendulum-v1",
+            TINY.replace(hidden_sizes=(32, 32)),
+            tmp_path / "run",
+            resume=True,
+            train_config=_tc(total_steps=400),
+        )
 
 
 def test_corrupt_and_wrong_shape_checkpoints_are_clear(tmp_path):
@@ -111,8 +134,11 @@ def test_corrupt_and_wrong_shape_checkpoints_are_clear(tmp_path):
     other = TD3Agent(3, 1, -2.0, 2.0, TD3Config(hidden_sizes=(8, 8)))
     payload["agent"] = other.state_dict()
     torch.save(payload, path)
-    with pytest.raises(CheckpointError, match=r"checkpoint.pt: agent does not fit this run: .*file has \(8, 3\), "
-                                              r"this config builds \(16, 3\)"):
+    with pytest.raises(
+        CheckpointError,
+        match=r"checkpoint.pt: agent does not fit this run: .*file has \(8, 3\), "
+        r"this config builds \(16, 3\)",
+    ):
         train("Pendulum-v1", TINY, tmp_path / "run", resume=True, train_config=_tc())
 
 
@@ -122,7 +148,9 @@ def _write(path, text):
 
 
 def test_cli_train_resume_and_plot(tmp_path, capsys):
-    cfg = _write(tmp_path / "tiny.toml", """
+    cfg = _write(
+        tmp_path / "tiny.toml",
+        """
         trainer = "td3"
         env_id = "Pendulum-v1"
         [td3]
@@ -137,9 +165,12 @@ def test_cli_train_resume_and_plot(tmp_path, capsys):
         validation_episodes = 1
         log_every_steps = 100
         torch_threads = 1
-    """)
+    """,
+    )
     run_dir = tmp_path / "run"
-    assert cli_main(["train", "--config", str(cfg), "--run-dir", str(run_dir), "--no-progress"]) == 0
+    assert (
+        cli_main(["train", "--config", str(cfg), "--run-dir", str(run_dir), "--no-progress"]) == 0
+    )
     assert "Pendulum-v1: 400 steps" in capsys.readouterr().out
     # Extend the budget on resume (total_steps may change; the run's copy of the config is used).
     text = (run_dir / "config.toml").read_text().replace("total_steps = 400", "total_steps = 600")
@@ -155,7 +186,10 @@ def test_cli_train_resume_and_plot(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ('trainer = "td3"\nenv_id = "Pendulum-v1"\nlr = 3\n', "unknown top-level key 'lr' for trainer 'td3'"),
+        (
+            'trainer = "td3"\nenv_id = "Pendulum-v1"\nlr = 3\n',
+            "unknown top-level key 'lr' for trainer 'td3'",
+        ),
         ('trainer = "ppo"\nenv_id = "Pendulum-v1"\n', "unknown trainer 'ppo'; available: td3"),
         ('env_id = "Pendulum-v1"\n[td3]\ntau = 2.0\n', r"\[td3\] tau must be in \(0, 1\]"),
         ('env_id = "Pendulum-v1"\n[train]\nsteps = 5\n', r"\[train\] unknown key 'steps'"),
@@ -176,7 +210,10 @@ def test_cli_config_errors(tmp_path, capsys, text, message):
 
 
 def test_help_does_not_import_torch():
-    code = "import sys; from flightcombat.cli import build_parser; build_parser(); print('torch' in sys.modules)"
+    code = (
+        "import sys; from flightcombat.cli import build_parser; build_parser(); "
+        "print('torch' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
