@@ -1,0 +1,56 @@
+"""The closed-loop evaluation table counts what happened."""
+
+import pytest
+
+from flightcombat.jsbsim_env.engagement import DogfightConfig
+from flightcombat.jsbsim_env.evaluation import evaluate_pilot, wilson_interval
+from flightcombat.jsbsim_env.opponents import LevelTurnOpponent, StraightOpponent
+
+
+def test_wilson_interval_known_values():
+    lo, hi = wilson_interval(50, 100)
+    assert lo == pytest.approx(0.4038, abs=1e-3) and hi == pytest.approx(0.5962, abs=1e-3)
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+
+
+def test_table_counts_and_same_starts_for_every_opponent():
+    config = DogfightConfig(max_duration_s=3.0)
+    report = evaluate_pilot(
+        StraightOpponent(),
+        {"straight": StraightOpponent(), "level_turn": LevelTurnOpponent()},
+        4,
+        seed=10,
+        config=config,
+        expert=StraightOpponent(),
+    )
+    assert [r.opponent for r in report.rows] == ["straight", "level_turn"]
+    for row in report.rows:
+        assert row.episodes == 4 and row.wins + row.losses + row.draws == 4
+        # 3 s from 1-5 km: nobody dies, every engagement times out.
+        assert row.draws == 4 and row.crashes == 0
+        # The pilot *is* the expert: it agrees with itself on every state it visits.
+        assert row.action_mse == pytest.approx(0.0, abs=1e-12)
+    starts = [(e.start, e.seed) for e in report.episodes]
+    assert starts[:4] == starts[4:]
+    assert [s for s, _ in starts[:4]] == ["offensive", "defensive", "neutral", "head_on"]
+    assert "| straight | 4 | 0 | 0 | 4 | 0 |" in report.table()
+
+
+def test_a_different_pilot_disagrees_with_the_expert():
+    report = evaluate_pilot(
+        LevelTurnOpponent(),
+        {"straight": StraightOpponent()},
+        2,
+        config=DogfightConfig(max_duration_s=3.0),
+        expert=StraightOpponent(),
+    )
+    assert report.rows[0].action_mse > 0.01
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="episodes"):
+        evaluate_pilot(StraightOpponent(), {"s": StraightOpponent()}, 0)
+    with pytest.raises(ValueError, match="unknown start geometry"):
+        evaluate_pilot(StraightOpponent(), {"s": StraightOpponent()}, 1, starts=["behind"])
