@@ -18,18 +18,23 @@ these machines are shared and noisy):
 
 from __future__ import annotations
 
-import argparse
 import os
-import statistics
-import time
-from collections.abc import Callable
 
-import gymnasium as gym
-import numpy as np
-import torch
+# As `flightcombat train` does: sleeping, not spinning, OpenMP workers (the cores are shared).
+# Set OMP_WAIT_POLICY=ACTIVE in the environment to measure libgomp's spinning default instead.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from flightcombat.td3 import ReplayBuffer, TD3Agent, TD3Config
-from flightcombat.td3.trainer import default_torch_threads
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from flightcombat.td3 import ReplayBuffer, TD3Agent, TD3Config  # noqa: E402
+from flightcombat.td3.trainer import default_torch_threads  # noqa: E402
 
 #: Targets from issue 3: at least this many times SB3's rate, and within this factor of the floor.
 TARGET_VS_SB3 = 1.5
@@ -192,7 +197,9 @@ def main() -> None:
     torch.set_num_threads(threads)
     torch.manual_seed(0)
     print(
-        f"torch {torch.__version__}, {threads} threads, {os.cpu_count()} CPUs, batch {args.batch}, "
+        f"torch {torch.__version__}, {threads} threads, {os.cpu_count()} CPUs, "
+        f"OMP_WAIT_POLICY={os.environ['OMP_WAIT_POLICY']}, load {os.getloadavg()[0]:.1f}, "
+        f"batch {args.batch}, "
         f"obs {args.obs_dim}, act {args.act_dim}, {args.updates} updates x "
         f"{args.rounds} rounds (medians)"
     )

@@ -130,13 +130,32 @@ def _run_td3(
     return 0
 
 
+def _run_dubins_selfplay(
+    doc: dict[str, Any], args: argparse.Namespace, source: Path, run_dir: Path, resume: bool
+) -> int:
+    from flightcombat.dubins.selfplay import run_from_config
+
+    return run_from_config(doc, args, source, run_dir, resume)
+
+
 #: trainer name -> (function, top-level keys it reads besides "trainer").
 TRAINERS: dict[str, tuple[Callable[..., int], frozenset[str]]] = {
     "td3": (_run_td3, frozenset({"env_id", "env_kwargs", "td3", "train"})),
+    "dubins_selfplay": (_run_dubins_selfplay, frozenset({"env_kwargs", "td3", "selfplay"})),
 }
 
 
+#: libgomp (torch's OpenMP) spins between parallel regions by default; on these shared 2-core
+#: machines spinning workers steal the cores the work needs, and a 256x256 TD3 update went from
+#: ~9 ms to 180-340 ms at load 6 (PASSIVE: 8-10 ms). It only takes effect before torch loads.
+OMP_WAIT_POLICY = "PASSIVE"
+
+
 def run(args: argparse.Namespace) -> int:
+    if "torch" not in sys.modules:
+        import os
+
+        os.environ.setdefault("OMP_WAIT_POLICY", OMP_WAIT_POLICY)
     if args.config is None and args.resume is None:
         raise ValueError("give --config FILE.toml, or --resume RUN_DIR")
     if args.resume is not None and args.run_dir is not None and args.run_dir != args.resume:

@@ -75,11 +75,15 @@ class ReplayBuffer:
         self.capacity, self.obs_dim, self.act_dim = int(capacity), int(obs_dim), int(act_dim)
         self.device = torch.device(device)
         self.rng = np.random.default_rng(seed)
-        self.obs = np.zeros((self.capacity, self.obs_dim), dtype=np.float32)
-        self.next_obs = np.zeros((self.capacity, self.obs_dim), dtype=np.float32)
-        self.actions = np.zeros((self.capacity, self.act_dim), dtype=np.float32)
-        self.rewards = np.zeros(self.capacity, dtype=np.float32)
-        self.terminations = np.zeros(self.capacity, dtype=np.float32)
+        # One row per transition, [obs | action | reward | next_obs | terminated]: sampling is
+        # one gather instead of five, and the fields below are column views of it.
+        o, a = self.obs_dim, self.act_dim
+        self._rows = np.zeros((self.capacity, 2 * o + a + 2), dtype=np.float32)
+        self.obs = self._rows[:, :o]
+        self.actions = self._rows[:, o : o + a]
+        self.rewards = self._rows[:, o + a]
+        self.next_obs = self._rows[:, o + a + 1 : 2 * o + a + 1]
+        self.terminations = self._rows[:, 2 * o + a + 1]
         self.pos = 0
         self.size = 0
 
@@ -145,14 +149,19 @@ class ReplayBuffer:
         return self.rng.integers(0, self.size, size=batch_size)
 
     def get(self, idx: np.ndarray) -> Batch:
-        """The transitions at ``idx`` as a :class:`Batch` on the buffer's device."""
-        return _to_batch(
-            self.device,
-            self.obs[idx],
-            self.actions[idx],
-            self.rewards[idx],
-            self.next_obs[idx],
-            self.terminations[idx],
+        """The transitions at ``idx`` as a :class:`Batch` on the buffer's device.
+
+        The fields are column views of one gathered block (not contiguous; torch's
+        products take the row stride as it is).
+        """
+        rows = torch.from_numpy(self._rows[idx]).to(self.device, non_blocking=True)
+        o, a = self.obs_dim, self.act_dim
+        return Batch(
+            rows[:, :o],
+            rows[:, o : o + a],
+            rows[:, o + a],
+            rows[:, o + a + 1 : 2 * o + a + 1],
+            rows[:, 2 * o + a + 1],
         )
 
     def sample(self, batch_size: int) -> Batch:
