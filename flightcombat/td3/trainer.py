@@ -131,7 +131,12 @@ def make_envs(
         return gym.vector.SyncVectorEnv(
             [lambda: env], autoreset_mode=gym.vector.AutoresetMode.DISABLED
         ), None
-    probe = make()
+    try:
+        probe = make()
+    except (TypeError, gym.error.Error) as exc:  # e.g. an env_kwargs key the env does not take
+        raise ValueError(
+            f"could not build env {env!r} with env_kwargs {dict(env_kwargs or {})}: {exc}"
+        ) from exc
     if isinstance(probe, gym.vector.VectorEnv):
         raise ValueError("the env factory returned a vector env; pass the instance itself instead")
     fns = [make] * num_envs

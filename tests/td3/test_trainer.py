@@ -190,7 +190,7 @@ def test_cli_train_resume_and_plot(tmp_path, capsys):
             'trainer = "td3"\nenv_id = "Pendulum-v1"\nlr = 3\n',
             "unknown top-level key 'lr' for trainer 'td3'",
         ),
-        ('trainer = "ppo"\nenv_id = "Pendulum-v1"\n', "unknown trainer 'ppo'; available: td3"),
+        ('trainer = "ppo"\nenv_id = "Pendulum-v1"\n', "unknown trainer 'ppo'; available: .*td3"),
         ('env_id = "Pendulum-v1"\n[td3]\ntau = 2.0\n', r"\[td3\] tau must be in \(0, 1\]"),
         ('env_id = "Pendulum-v1"\n[train]\nsteps = 5\n', r"\[train\] unknown key 'steps'"),
         ('env_id = "NoSuchEnv-v9"\n', "env_id 'NoSuchEnv-v9' is not a registered Gymnasium env"),
