@@ -225,3 +225,20 @@ def test_validation_uses_fixed_seeds(tmp_path):
     sp = inspect_spaces(env.observation_space, env.action_space)
     zero = lambda x: np.zeros(1, np.float32)  # noqa: E731
     assert evaluate(zero, env, 3, seed=1, spaces=sp) == evaluate(zero, env, 3, seed=1, spaces=sp)
+
+
+def test_vector_env_instances_same_step_and_next_step(tmp_path):
+    same = gym.vector.SyncVectorEnv(
+        [lambda: gym.make("Pendulum-v1")] * 2, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP
+    )
+    res = train(
+        same,
+        TINY,
+        tmp_path / "same",
+        train_config=_tc(total_steps=800),
+        eval_env=gym.make("Pendulum-v1"),
+    )
+    assert (res.steps, res.episodes) == (800, 4) and res.validation_reward is not None
+    nxt = gym.vector.SyncVectorEnv([lambda: gym.make("Pendulum-v1")] * 2)  # NEXT_STEP default
+    with pytest.raises(ValueError, match="autoreset_mode DISABLED or SAME_STEP"):
+        train(nxt, TINY, tmp_path / "next", train_config=_tc())
