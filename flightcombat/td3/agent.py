@@ -188,12 +188,18 @@ class TD3Agent:
             target = torch.addcmul(
                 batch.rewards, 1.0 - batch.terminations, target_q, value=cfg.gamma
             )
-        q = self.critic(obs, actions)  # (2, B)
-        critic_loss = (q - target).square().mean(dim=1).sum()
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
+        # Loss = MSE(Q1, y) + MSE(Q2, y), as in Fujimoto's code. ReLU critics get their
+        # gradients from a hand-written backward pass (same numbers, less overhead on a CPU).
+        if cfg.activation == "relu":
+            critic_loss, q_mean = self.critic.mse_and_grads(obs, actions, target)
+        else:
+            q = self.critic(obs, actions)  # (2, B)
+            critic_loss = (q - target).square().mean(dim=1).sum()
+            q_mean = q[0].detach().mean()
+            self.critic_opt.zero_grad(set_to_none=True)
+            critic_loss.backward()
         self.critic_opt.step()
-        metrics = {"critic_loss": critic_loss.detach(), "q": q[0].detach().mean()}
+        metrics = {"critic_loss": critic_loss.detach(), "q": q_mean}
 
         # --- delayed actor and target updates
         if self.n_updates % cfg.policy_delay == 0:

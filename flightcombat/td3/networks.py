@@ -180,6 +180,44 @@ class TwinCritic(nn.Module):
                 h = self.activation(h)
         return h.squeeze(-1)
 
+    @torch.no_grad()
+    def mse_and_grads(
+        self, obs: torch.Tensor, action: torch.Tensor, target: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Sum over critics of ``mean((Q_k - target)^2)``, with its gradients written by hand.
+
+        Returns ``(loss, mean Q of the first critic)``.
+
+        The same numbers as ``forward`` + ``backward()`` (a test holds them equal), without
+        the autograd graph: for this 3-product-per-layer MLP the bookkeeping of autograd and
+        its fresh allocations are a measurable share of a CPU update. ReLU only; each
+        parameter's ``.grad`` is overwritten (no zeroing needed).
+        """
+        if self.activation is not torch.relu:
+            raise ValueError("mse_and_grads is written for ReLU critics")
+        x = torch.cat([obs, action], dim=1)
+        inputs = [x.expand(self.n_critics, *x.shape)]  # the input of every layer
+        h = inputs[0]
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = torch.baddbmm(b, h, w)
+            if i < last:
+                h = h.relu_()
+                inputs.append(h)
+        q1_mean = h[0].mean()
+        err = h.squeeze(-1) - target  # (n, B)
+        loss = err.square().mean(dim=1).sum()
+        g = err.mul_(2.0 / err.shape[1]).unsqueeze(-1)  # dLoss/dQ, (n, B, 1)
+        for i in range(last, -1, -1):
+            w, b = self.weights[i], self.biases[i]
+            if w.grad is None:
+                w.grad, b.grad = torch.empty_like(w), torch.empty_like(b)
+            torch.bmm(inputs[i].transpose(1, 2), g, out=w.grad)
+            torch.sum(g, dim=1, keepdim=True, out=b.grad)
+            if i > 0:  # through the product, then the ReLU (its output > 0 where it passed)
+                g = torch.bmm(g, w.transpose(1, 2)).mul_(inputs[i] > 0)
+        return loss, q1_mean
+
     def q1(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """The first critic only, with its parameters detached, shape ``(B,)``.
 

@@ -168,3 +168,25 @@ def test_wrong_shape_state_is_named():
         r"this config builds \(64, 5\)",
     ):
         big.load_state_dict(small.state_dict())
+
+
+@pytest.mark.parametrize("hidden", [(16, 8), (12,), (8, 8, 8)])
+def test_hand_written_critic_gradients_equal_autograd(hidden):
+    critic = TwinCritic(OBS, ACT, hidden)
+    obs, act, y = torch.randn(64, OBS), torch.rand(64, ACT) * 2 - 1, torch.randn(64)
+    loss = (critic(obs, act) - y).square().mean(dim=1).sum()
+    loss.backward()
+    expected = [p.grad.clone() for p in critic.parameters()]
+    for p in critic.parameters():
+        p.grad = torch.full_like(p, 123.0)  # stale values must be overwritten, not added to
+    manual_loss, q1_mean = critic.mse_and_grads(obs, act, y)
+    torch.testing.assert_close(manual_loss, loss.detach())
+    torch.testing.assert_close(q1_mean, critic(obs, act)[0].mean().detach())
+    for p, g in zip(critic.parameters(), expected, strict=True):
+        torch.testing.assert_close(p.grad, g, rtol=1e-5, atol=1e-6)
+
+
+def test_tanh_critics_take_the_autograd_path():
+    agent = _agent(activation="tanh")
+    m = agent.update(_batch())
+    assert torch.isfinite(m["critic_loss"]) and torch.isfinite(m["q"])
