@@ -12,6 +12,7 @@ _ENVS: tuple[tuple[str, str], ...] = (
     ("flightcombat/F16Dogfight-v0", "flightcombat.envs:make_f16_dogfight"),
     ("flightcombat/DubinsReach-v0", "flightcombat.dubins.envs:DubinsReachEnv"),
     ("flightcombat/DubinsObstacles-v0", "flightcombat.dubins.envs:DubinsObstaclesEnv"),
+    ("flightcombat/DubinsDogfight-v0", "flightcombat.dubins.dogfight:DubinsDogfightEnv"),
 )
 
 

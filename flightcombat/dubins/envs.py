@@ -28,8 +28,11 @@ from flightcombat.dubins.geometry import (
 )
 from flightcombat.dubins.vehicle import VehicleParams
 from flightcombat.dubins.world import (
+    DISTANCE_PENALTY_PER_M,
     MAX_EPISODE_STEPS,
+    SUCCESS_REWARD,
     TARGET_RADIUS_M,
+    WALL_PENALTY,
     ReachTask,
     ReachWorld,
 )
@@ -69,7 +72,10 @@ def _make_task(layout: str | ObstacleLayout | None, target_m: tuple[float, float
                random_target: bool, target_radius_m: float, max_episode_steps: int,
                n_beams: int, lidar_range_m: float, reward_scale: float,
                position_in_observation: bool,
-               vehicle: VehicleParams | Mapping[str, float] | None) -> ReachTask:
+               vehicle: VehicleParams | Mapping[str, float] | None,
+               distance_penalty_per_m: float = DISTANCE_PENALTY_PER_M,
+               success_reward: float = SUCCESS_REWARD,
+               wall_penalty: float = WALL_PENALTY) -> ReachTask:
     if isinstance(vehicle, Mapping):
         vehicle = VehicleParams(**vehicle)
     if target_m is not None:
@@ -78,6 +84,8 @@ def _make_task(layout: str | ObstacleLayout | None, target_m: tuple[float, float
                      target_radius_m=target_radius_m, max_episode_steps=max_episode_steps,
                      n_beams=n_beams, lidar_range_m=lidar_range_m, reward_scale=reward_scale,
                      position_in_observation=position_in_observation,
+                     distance_penalty_per_m=distance_penalty_per_m,
+                     success_reward=success_reward, wall_penalty=wall_penalty,
                      vehicle=vehicle or VehicleParams())
 
 
@@ -128,12 +136,13 @@ class DubinsReachEnv(gym.Env):
 
     ## Rewards
     Per step: ``reward_scale * (-1e-5 * distance_m + 10000 * reached - 100 * wall_hit)``, the
-    study's values (``reward_scale`` defaults to 1). ``reached`` means the vehicle ends the
-    step within ``target_radius_m`` (100 m) of the target; ``wall_hit`` that it hit a wall or
-    an obstacle in the step. ``compute_reward(achieved_goal, desired_goal, info)`` recomputes
-    it for any batch of goals (HER), reading ``info["wall_hit"]`` (a dict of arrays or a
-    sequence of dicts; missing means no hit, so a learner that does not store infos relabels
-    without the wall term). ``compute_terminated`` gives the matching termination.
+    study's values (``reward_scale`` defaults to 1; the three weights are arguments too).
+    ``reached`` means the vehicle ends the step within ``target_radius_m`` (100 m) of the
+    target; ``wall_hit`` that it hit a wall or an obstacle in the step.
+    ``compute_reward(achieved_goal, desired_goal, info)`` recomputes it for any batch of
+    goals (HER), reading ``info["wall_hit"]`` (a dict of arrays or a sequence of dicts;
+    missing means no hit, so a learner that does not store infos relabels without the wall
+    term). ``compute_terminated`` gives the matching termination.
 
     ## Starting State
     At rest, heading uniform in [-pi, pi), position uniform over the free space at least
@@ -152,6 +161,8 @@ class DubinsReachEnv(gym.Env):
     - ``target_m``: fixed target (x, y) in metres; ``random_target``: draw it per episode.
     - ``target_radius_m`` (100), ``max_episode_steps`` (1000), ``n_beams`` (8),
       ``lidar_range_m`` (1000), ``reward_scale`` (1.0), ``position_in_observation`` (True).
+    - ``distance_penalty_per_m`` (1e-5), ``success_reward`` (10,000), ``wall_penalty`` (100):
+      the three reward weights (defaults: the study's), before ``reward_scale``.
     - ``vehicle``: :class:`VehicleParams` or a dict of its fields (default: the study's).
     - ``render_mode``: ``None`` or ``"rgb_array"``.
 
@@ -167,13 +178,16 @@ class DubinsReachEnv(gym.Env):
                  lidar_range_m: float = LIDAR_RANGE_M, reward_scale: float = 1.0,
                  position_in_observation: bool = True,
                  vehicle: VehicleParams | Mapping[str, float] | None = None,
+                 distance_penalty_per_m: float = DISTANCE_PENALTY_PER_M,
+                 success_reward: float = SUCCESS_REWARD, wall_penalty: float = WALL_PENALTY,
                  render_mode: str | None = None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of"
                              f" {self.metadata['render_modes']}, got {render_mode!r}")
         self.task = _make_task(layout, target_m, random_target, target_radius_m,
                                max_episode_steps, n_beams, lidar_range_m, reward_scale,
-                               position_in_observation, vehicle)
+                               position_in_observation, vehicle, distance_penalty_per_m,
+                               success_reward, wall_penalty)
         self.world = ReachWorld(1, self.task)
         self.observation_space, self.action_space = _spaces(self.task)
         self.render_mode = render_mode
@@ -290,7 +304,9 @@ class DubinsVectorEnv(VectorEnv):
                   "position_in_observation": True, "vehicle": None, **kwargs}
         unknown = sorted(set(kwargs) - {"layout", "target_m", "random_target", "target_radius_m",
                                         "max_episode_steps", "n_beams", "lidar_range_m",
-                                        "reward_scale", "position_in_observation", "vehicle"})
+                                        "reward_scale", "position_in_observation", "vehicle",
+                                        "distance_penalty_per_m", "success_reward",
+                                        "wall_penalty"})
         if unknown:
             raise TypeError(f"DubinsVectorEnv got an unexpected keyword argument {unknown[0]!r}")
         self.task = _make_task(**kwargs)

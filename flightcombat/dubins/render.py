@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -109,3 +109,49 @@ def episode_rgb(task: Any, path_m: np.ndarray, state: Any, target_m: np.ndarray,
     frame = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
     plt.close(fig)
     return frame
+
+
+def save_reach_pictures(episodes: Sequence[Mapping[str, Any]], path: str | Path,
+                        title: str = "") -> Path:
+    """Episodes of :func:`flightcombat.dubins.evaluation.fly_reach_episode`, side by side."""
+    import matplotlib.pyplot as plt
+
+    n = len(episodes)
+    if n == 0:
+        raise ValueError("save_reach_pictures needs at least one episode")
+    _figure()  # selects the Agg backend
+    plt.close("all")
+    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 5.4), dpi=100, squeeze=False)
+    for ax, ep in zip(axes[0], episodes, strict=True):
+        draw_arena(ax, ep["layout"])
+        draw_episode(ax, ep["layout"], ep["path_m"], ep["target_m"], ep["target_radius_m"],
+                     lidar=ep["lidar"], beam_offsets_rad=ep["beam_offsets_rad"],
+                     hits_m=ep["hits_m"])
+        outcome = (f"reached in {ep['steps'] * 0.1:.1f} s" if ep["success"]
+                   else f"not reached in {ep['steps'] * 0.1:.0f} s")
+        ax.set_title(f"seed {ep['seed']}: {outcome}, {len(ep['hits_m'])} wall hits",
+                     fontsize=10)
+    axes[0][0].legend(loc="lower right", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def save_dogfight_picture(paths_m: Sequence[np.ndarray], layout: ObstacleLayout,
+                          path: str | Path, labels: Sequence[str] = ("agent", "opponent"),
+                          title: str = "", kill_point_m: np.ndarray | None = None) -> Path:
+    """The two vehicles' paths of one engagement (``(T, 2)`` metres each)."""
+    fig, ax = _figure((6.0, 6.0))
+    draw_arena(ax, layout)
+    for p, label, color in zip(paths_m, labels, ("tab:blue", "tab:red"), strict=False):
+        p = np.asarray(p).reshape(-1, 2)
+        ax.plot(p[:, 0], p[:, 1], "-", color=color, lw=1.4, label=label)
+        ax.plot(*p[0], "o", color=color, mfc="white", ms=7)
+        ax.plot(*p[-1], "o", color=color, ms=6)
+    if kill_point_m is not None:
+        ax.plot(*kill_point_m, "X", color="black", ms=11, label="kill")
+    ax.legend(loc="lower right", fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return save_figure(fig, path)
