@@ -10,6 +10,7 @@ Mesa's lavapipe: ``apt-get install mesa-vulkan-drivers``).
 from __future__ import annotations
 
 import argparse
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -86,7 +87,16 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_viewer(cmd: list[str]) -> int:
+    """Run the viewer until it exits; Ctrl-C or SIGTERM stops it too (no orphan left)."""
     proc = subprocess.Popen(cmd)
+
+    def on_sigterm(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, on_sigterm)
+    except ValueError:  # not the main thread: leave signals alone
+        previous = None
     try:
         return proc.wait()
     except KeyboardInterrupt:
@@ -95,5 +105,9 @@ def _run_viewer(cmd: list[str]) -> int:
             proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
             proc.kill()
+            proc.wait()
         print("viewer stopped", file=sys.stderr)
         return 0
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

@@ -126,3 +126,68 @@ def test_headless_screenshot(kill_rrd_path, tmp_path):
                  "--size", "800x450"]) == 0
     data = png.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+def test_same_engagement_recorded_twice_is_the_same_recording(tmp_path):
+    """Two `flightcombat record` runs of one seed, checked by rerun's own `rrd compare`."""
+    paths = []
+    for name, seed in (("a", "4"), ("b", "4"), ("c", "5")):
+        path = tmp_path / f"{name}.rrd"
+        assert main(["record", "--policy", "level_turn", "--opponent", "straight", "--out",
+                     str(path), "--seed", seed, "--start", "neutral", "--duration", "3"]) == 0
+        paths.append(str(path))
+
+    def compare(x, y):
+        return subprocess.run([viewer.viewer_executable(), "rrd", "compare", x, y],
+                              capture_output=True, text=True, timeout=60).returncode
+
+    assert compare(paths[0], paths[1]) == 0
+    assert compare(paths[0], paths[2]) != 0
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (Path("/usr/bin/Xvfb").is_file() and Path(viewer.LAVAPIPE_ICD).is_file()),
+                    reason="needs Xvfb and the lavapipe Vulkan driver")
+def test_native_viewer_on_a_display_binds_localhost_and_stops_with_the_command(kill_rrd_path):
+    display = ":93"
+    xvfb = subprocess.Popen(["/usr/bin/Xvfb", display, "-screen", "0", "1280x720x24"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    env = {**os.environ, "DISPLAY": display, "VK_ICD_FILENAMES": viewer.LAVAPIPE_ICD}
+    cmd = [sys.executable, "-m", "flightcombat.cli", "replay", str(kill_rrd_path)]
+    fc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline, port = time.monotonic() + 30, None
+        while time.monotonic() < deadline and port is None:
+            time.sleep(0.5)
+            for child in _children(fc.pid):
+                inodes = {os.readlink(f).split("[")[-1].rstrip("]")
+                          for f in Path(f"/proc/{child}/fd").iterdir()
+                          if os.readlink(f).startswith("socket:")}
+                for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
+                    cols = line.split()
+                    if cols[3] == "0A" and cols[9] in inodes:
+                        port = cols[1]
+        assert port is not None, "the viewer opened no listening port"
+        assert port.split(":")[0] == "0100007F"  # 127.0.0.1
+        viewer_pids = _children(fc.pid)
+        fc.terminate()
+        assert fc.wait(timeout=15) == 0
+        time.sleep(0.5)
+        assert not [p for p in viewer_pids if Path(f"/proc/{p}").exists()]
+    finally:
+        if fc.poll() is None:
+            fc.kill()
+        xvfb.terminate()
+        xvfb.wait(timeout=10)
