@@ -93,7 +93,9 @@ def _wait_for_port(port: int, proc: subprocess.Popen, timeout_s: float) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            raise RuntimeError(f"the headless viewer exited with code {proc.returncode}")
+            raise RuntimeError(
+                f"the headless viewer exited with code {proc.returncode}: it needs a Vulkan"
+                " driver (without a GPU: apt-get install mesa-vulkan-drivers, for lavapipe)")
         with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
             s.settimeout(0.2)
             if s.connect_ex((LOCALHOST, port)) == 0:
