@@ -716,7 +716,7 @@ class _Trainer:
             "La": row["actor_loss"],
             "sps": row["steps_per_s"],
         }
-        bar.set_postfix({k: f"{v:.3g}" for k, v in figures.items() if v is not None}, refresh=False)
+        bar.set_postfix({k: f"{v:.4g}" for k, v in figures.items() if v is not None}, refresh=False)
 
 
 def train(
