@@ -143,6 +143,7 @@ class Engagement:
         self.start_kind = ""
         self.views: tuple[SeatView, SeatView] | None = None
         self.outcome = StepOutcome()
+        self.rewards = (0.0, 0.0)
 
     # ------------------------------------------------------------------------------------
     def reset(
@@ -167,6 +168,7 @@ class Engagement:
             f.hit = False
         self.step_count = 0
         self.outcome = StepOutcome()
+        self.rewards = (0.0, 0.0)
         self._update_views()
         for terms, view in zip(self.reward_terms, self.views, strict=True):
             for t in terms:
@@ -202,6 +204,8 @@ class Engagement:
 
         self.outcome = self._judge()
         self._update_views(g_br, g_rb)
+        # Computed once per step: shaping terms keep state, so reward() must not recompute.
+        self.rewards = (self._compute_reward(0), self._compute_reward(1))
         return self.outcome
 
     # ------------------------------------------------------------------------------------
@@ -282,9 +286,13 @@ class Engagement:
             done=out.terminated or out.truncated,
         )
 
-    def reward(self, seat: int) -> float:
+    def _compute_reward(self, seat: int) -> float:
         view, outcome = self.views[seat], self.seat_outcome(seat)
         return float(sum(t(view, outcome) for t in self.reward_terms[seat]))
+
+    def reward(self, seat: int) -> float:
+        """The reward of ``seat`` for the last step (0 before the first); idempotent."""
+        return self.rewards[seat]
 
     def info(self, seat: int) -> dict:
         me, other = self.fighters[seat], self.fighters[1 - seat]

@@ -172,3 +172,10 @@ def test_starts_are_randomised_in_place_and_bearing():
         env.reset(seed=seed, options={"start": "offensive"})
         headings.add(round(env.engagement.fighters[0].sim.state.yaw_rad, 2))
     assert len(headings) == 5
+
+
+def test_reward_is_idempotent_with_stateful_shaping():
+    env = F16DogfightEnv({"reward": {"posture": {"enabled": True}}})
+    env.reset(seed=0)
+    _, r, *_ = env.step(np.zeros(5, dtype=np.float32))
+    assert env.engagement.reward(0) == r == env.engagement.reward(0)
