@@ -1,8 +1,9 @@
 """TD3 update speed on the CPU: this learner vs Stable-Baselines3's TD3 vs the matmul floor.
 
 All three are measured in the same run, on the same batch size, hidden sizes, observation
-and action sizes, and thread count, in interleaved rounds (the medians are reported, since
-these machines are shared and noisy):
+and action sizes, and thread count, in short interleaved rounds. These machines are shared:
+the best round of each (timeit's advice: other jobs only ever add time) is the headline
+figure, the median is shown beside it.
 
 * **flightcombat**: ``ReplayBuffer.sample`` + ``TD3Agent.update`` (and update alone);
 * **SB3**: ``TD3.train(gradient_steps=N)``, which samples its own buffer and updates
@@ -184,9 +185,9 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--obs-dim", type=int, default=17, help="17/6: a MuJoCo-sized problem")
     parser.add_argument("--act-dim", type=int, default=6)
-    parser.add_argument("--updates", type=int, default=200, help="updates per timed round")
+    parser.add_argument("--updates", type=int, default=60, help="updates per timed round")
     parser.add_argument(
-        "--rounds", type=int, default=5, help="interleaved rounds; medians reported"
+        "--rounds", type=int, default=15, help="interleaved rounds; best round and median shown"
     )
     parser.add_argument(
         "--threads", type=int, default=0, help="torch threads (0: as the trainer picks)"
@@ -201,7 +202,7 @@ def main() -> None:
         f"OMP_WAIT_POLICY={os.environ['OMP_WAIT_POLICY']}, load {os.getloadavg()[0]:.1f}, "
         f"batch {args.batch}, "
         f"obs {args.obs_dim}, act {args.act_dim}, {args.updates} updates x "
-        f"{args.rounds} rounds (medians)"
+        f"{args.rounds} rounds"
     )
     data = _fill(50_000, args.obs_dim, args.act_dim)
     for hidden in (int(s) for s in args.sizes.split(",")):
@@ -218,38 +219,32 @@ def main() -> None:
             for name, fn in runners.items():
                 rates[name].append(_rate(fn, args.updates))
         med = {k: statistics.median(v) for k, v in rates.items()}
-        print(f"\n{hidden}x{hidden}:")
-        print(
-            f"  flightcombat sample+update {med['ours']:8.1f} updates/s  "
-            f"({1e3 / med['ours']:.2f} ms)"
-        )
-        print(
-            f"  flightcombat update only   {med['ours_update_only']:8.1f} updates/s  "
-            f"({1e3 / med['ours_update_only']:.2f} ms)"
-        )
-        if "sb3" in med:
-            print(
-                f"  stable-baselines3 TD3      {med['sb3']:8.1f} updates/s  "
-                f"({1e3 / med['sb3']:.2f} ms)"
-            )
-        else:
+        best = {k: max(v) for k, v in rates.items()}
+        print(f"\n{hidden}x{hidden}:   updates/s, best round (median of {args.rounds})")
+        labels = {
+            "ours": "flightcombat sample+update",
+            "ours_update_only": "flightcombat update only",
+            "sb3": "stable-baselines3 TD3",
+            "floor": "matmul floor",
+        }
+        for key, label in labels.items():
+            if key in best:
+                print(
+                    f"  {label:27s}{best[key]:8.1f} ({med[key]:6.1f})   {1e3 / best[key]:6.2f} ms"
+                )
+        if "sb3" not in best:
             print("  stable-baselines3 TD3      not installed (pip install stable-baselines3)")
-        print(
-            f"  matmul floor               {med['floor']:8.1f} updates/s  "
-            f"({1e3 / med['floor']:.2f} ms)"
-        )
-        if "sb3" in med:
-            r = med["ours"] / med["sb3"]
-            print(
-                f"  ratio ours / SB3           {r:8.2f}x   (target >= {TARGET_VS_SB3}x: "
-                f"{'met' if r >= TARGET_VS_SB3 else 'MISSED'})"
-            )
-        r = med["floor"] / med["ours"]
-        print(
-            f"  ours time / floor time     {r:8.2f}x   (target <= {TARGET_VS_FLOOR}x: "
-            f"{'met' if r <= TARGET_VS_FLOOR else 'MISSED'})"
-        )
-        print(f"  update-only time / floor   {med['floor'] / med['ours_update_only']:8.2f}x")
+        for name, fig in (("best", best), ("median", med)):
+            parts = []
+            if "sb3" in fig:
+                r = fig["ours"] / fig["sb3"]
+                verdict = "met" if r >= TARGET_VS_SB3 else "MISSED"
+                parts.append(f"ours/SB3 {r:.2f}x ({verdict} >= {TARGET_VS_SB3})")
+            r = fig["floor"] / fig["ours"]
+            verdict = "met" if r <= TARGET_VS_FLOOR else "MISSED"
+            parts.append(f"time/floor {r:.2f}x ({verdict} <= {TARGET_VS_FLOOR})")
+            parts.append(f"update-only time/floor {fig['floor'] / fig['ours_update_only']:.2f}x")
+            print(f"  ratios ({name}): " + ", ".join(parts))
 
 
 if __name__ == "__main__":
