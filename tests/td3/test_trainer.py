@@ -244,7 +244,7 @@ def test_vector_env_instances_same_step_and_next_step(tmp_path):
         train(nxt, TINY, tmp_path / "next", train_config=_tc())
 
 
-@pytest.mark.skipif(torch.cuda.is_available(), reason="checks the message on a machine without CUDA")
+@pytest.mark.skipif(torch.cuda.is_available(), reason="checks the message where CUDA is absent")
 def test_cuda_without_a_gpu_is_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match="device 'cuda' asked for, but torch sees no CUDA device"):
         train("Pendulum-v1", TINY, tmp_path / "run", train_config=_tc(), device="cuda")
