@@ -47,6 +47,71 @@ def make_adam(
     return torch.optim.Adam(params, lr=lr, foreach=impl == "foreach")
 
 
+class AdamStep:
+    """``optimizer.step()`` for a fused Adam, calling its kernel directly.
+
+    ``torch.optim.Adam.step`` spends ~180 us per call in Python bookkeeping on these CPUs
+    (measured: 295 us per step against 116 us for the kernel on a 256x256 critic), a few
+    percent of a TD3 update. After one ordinary step has created the optimizer's state, this
+    does what that step does for fused Adam without weight decay or AMSGrad: add 1 to each
+    step counter, then one ``_fused_adam_`` over all parameters, on the optimizer's own state
+    tensors (so its ``state_dict`` stays right). Anything else goes through ``step()``.
+    """
+
+    def __init__(self, optimizer: torch.optim.Adam) -> None:
+        self.opt = optimizer
+        group = optimizer.param_groups[0]
+        self._direct = (
+            len(optimizer.param_groups) == 1
+            and bool(group.get("fused"))
+            and not group["amsgrad"]
+            and not group["maximize"]
+            and group["weight_decay"] == 0
+            and not isinstance(group["lr"], torch.Tensor)
+            and hasattr(torch, "_fused_adam_")
+        )
+        self._state: tuple[list[torch.Tensor], ...] | None = None
+
+    def reset(self) -> None:
+        """Forget the bound state tensors (after ``optimizer.load_state_dict``)."""
+        self._state = None
+
+    def __call__(self) -> None:
+        if not self._direct or self._state is None:
+            self.opt.step()
+            if self._direct:
+                params = self.opt.param_groups[0]["params"]
+                states = [self.opt.state[p] for p in params]
+                self._state = (
+                    params,
+                    [s["exp_avg"] for s in states],
+                    [s["exp_avg_sq"] for s in states],
+                    [s["step"] for s in states],
+                )
+            return
+        params, exp_avgs, exp_avg_sqs, steps = self._state
+        group = self.opt.param_groups[0]
+        beta1, beta2 = group["betas"]
+        torch._foreach_add_(steps, 1)
+        torch._fused_adam_(
+            params,
+            [p.grad for p in params],
+            exp_avgs,
+            exp_avg_sqs,
+            [],
+            steps,
+            lr=group["lr"],
+            beta1=beta1,
+            beta2=beta2,
+            weight_decay=0.0,
+            eps=group["eps"],
+            amsgrad=False,
+            maximize=False,
+            grad_scale=None,
+            found_inf=None,
+        )
+
+
 class TD3Agent:
     """Actor, twin critics, their targets and optimisers.
 
@@ -104,6 +169,11 @@ class TD3Agent:
         self.torch_gen.manual_seed(int(np.random.default_rng(seed).integers(2**62)))
         #: Critic updates done so far; the actor updates when it is a multiple of policy_delay.
         self.n_updates = 0
+        # ReLU nets get hand-written backward passes (equal to autograd's, tested).
+        self._by_hand = cfg.activation == "relu"
+        self._actor_linears = [m for m in self.actor.net if isinstance(m, torch.nn.Linear)]
+        self._actor_step = AdamStep(self.actor_opt)
+        self._critic_step = AdamStep(self.critic_opt)
 
     # ----------------------------------------------------------------------------------------
     @classmethod
@@ -190,7 +260,7 @@ class TD3Agent:
             )
         # Loss = MSE(Q1, y) + MSE(Q2, y), as in Fujimoto's code. ReLU critics get their
         # gradients from a hand-written backward pass (same numbers, less overhead on a CPU).
-        if cfg.activation == "relu":
+        if self._by_hand:
             critic_loss, q_mean = self.critic.mse_and_grads(obs, actions, target)
         else:
             q = self.critic(obs, actions)  # (2, B)
@@ -198,31 +268,92 @@ class TD3Agent:
             q_mean = q[0].detach().mean()
             self.critic_opt.zero_grad(set_to_none=True)
             critic_loss.backward()
-        self.critic_opt.step()
+        self._critic_step()
         metrics = {"critic_loss": critic_loss.detach(), "q": q_mean}
 
         # --- delayed actor and target updates
         if self.n_updates % cfg.policy_delay == 0:
-            pi = self.actor.normalised(obs)
-            q_pi = self.critic.q1(obs, pi)
-            if cfg.bc == "none":
-                actor_loss = -q_pi.mean()
+            if self._by_hand and cfg.bc == "none":
+                actor_loss = self._actor_loss_and_grads(obs)
+                self._actor_step()
             else:
-                bc_loss = self._bc_loss(obs, pi, actions, batch.is_demo)
-                if cfg.bc == "td3bc":  # Fujimoto & Gu 2021: lambda = alpha / mean|Q|
-                    lam = cfg.bc_alpha / q_pi.abs().mean().detach().clamp_min(1e-6)
-                    actor_loss = -lam * q_pi.mean() + cfg.bc_weight * bc_loss
-                else:  # q_filter: the BC mask already keeps only demos the critic prefers
-                    actor_loss = -q_pi.mean() + cfg.bc_weight * bc_loss
-                metrics["bc_loss"] = bc_loss.detach()
-            self.actor_opt.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            self.actor_opt.step()
+                actor_loss = self._autograd_actor_step(obs, actions, batch.is_demo, metrics)
             with torch.no_grad():
                 torch._foreach_lerp_(self._target_params, self._online_params, cfg.tau)
             metrics["actor_loss"] = actor_loss.detach()
         self.n_updates += 1
         return metrics
+
+    def _autograd_actor_step(
+        self,
+        obs: torch.Tensor,
+        actions: torch.Tensor,
+        is_demo: torch.Tensor | None,
+        metrics: dict[str, torch.Tensor],
+    ) -> torch.Tensor:
+        """Actor loss (Q1 of the actor's action, plus the optional BC term) and its step."""
+        cfg = self.config
+        pi = self.actor.normalised(obs)
+        q_pi = self.critic.q1(obs, pi)
+        if cfg.bc == "none":
+            actor_loss = -q_pi.mean()
+        else:
+            bc_loss = self._bc_loss(obs, pi, actions, is_demo)
+            if cfg.bc == "td3bc":  # Fujimoto & Gu 2021: lambda = alpha / mean|Q|
+                lam = cfg.bc_alpha / q_pi.abs().mean().detach().clamp_min(1e-6)
+                actor_loss = -lam * q_pi.mean() + cfg.bc_weight * bc_loss
+            else:  # q_filter: the BC mask already keeps only demos the critic prefers
+                actor_loss = -q_pi.mean() + cfg.bc_weight * bc_loss
+            metrics["bc_loss"] = bc_loss.detach()
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self._actor_step()
+        return actor_loss
+
+    @torch.no_grad()
+    def _actor_loss_and_grads(self, obs: torch.Tensor) -> torch.Tensor:
+        """``-mean(Q1(s, pi(s)))`` and its gradient on the actor's parameters, by hand.
+
+        The same numbers as autograd through ``actor.normalised`` and ``critic.q1`` (a test
+        holds them equal); ReLU actor and critic only. Overwrites each actor ``.grad``.
+        """
+        linears = self._actor_linears
+        inputs, h = [], obs  # the input of every actor layer
+        for i, lin in enumerate(linears):
+            inputs.append(h)
+            h = torch.addmm(lin.bias, h, lin.weight.t())
+            if i < len(linears) - 1:
+                h = h.relu_()
+        pi = h.tanh_()
+        # Critic 1 forward, keeping the (post-ReLU) input of each of its layers.
+        ws = [w[0] for w in self.critic.weights]
+        bs = [b[0] for b in self.critic.biases]
+        c_inputs, z = [], torch.cat([obs, pi], dim=1)
+        for i, (w, b) in enumerate(zip(ws, bs, strict=True)):
+            c_inputs.append(z)
+            z = torch.addmm(b, z, w)
+            if i < len(ws) - 1:
+                z = z.relu_()
+        q = z.squeeze(-1)
+        batch = obs.shape[0]
+        # dLoss/dQ = -1/B on every row; back through critic 1 to the action columns.
+        g = torch.full((batch, 1), -1.0 / batch, device=obs.device)
+        for i in range(len(ws) - 1, 0, -1):
+            g = torch.mm(g, ws[i].t()).mul_(c_inputs[i] > 0)
+        g = torch.mm(g, ws[0][self.obs_dim :].t())  # dLoss/dpi, (B, act)
+        g = g.mul_(1.0 - pi * pi)  # through tanh
+        for i in range(len(linears) - 1, -1, -1):
+            lin = linears[i]
+            if lin.weight.grad is None:
+                lin.weight.grad, lin.bias.grad = (
+                    torch.empty_like(lin.weight),
+                    torch.empty_like(lin.bias),
+                )
+            torch.mm(g.t(), inputs[i], out=lin.weight.grad)
+            torch.sum(g, dim=0, out=lin.bias.grad)
+            if i > 0:
+                g = torch.mm(g, lin.weight).mul_(inputs[i] > 0)
+        return -q.mean()
 
     def _bc_loss(
         self,
@@ -272,6 +403,8 @@ class TD3Agent:
             getattr(self, name).load_state_dict(state[name])
         self.actor_opt.load_state_dict(state["actor_opt"])
         self.critic_opt.load_state_dict(state["critic_opt"])
+        self._actor_step.reset()
+        self._critic_step.reset()
         self.n_updates = int(state["n_updates"])
         self.rng.bit_generator.state = state["rng"]
         self.torch_gen.set_state(state["torch_gen"])

@@ -190,3 +190,42 @@ def test_tanh_critics_take_the_autograd_path():
     agent = _agent(activation="tanh")
     m = agent.update(_batch())
     assert torch.isfinite(m["critic_loss"]) and torch.isfinite(m["q"])
+
+
+def test_hand_written_actor_gradients_equal_autograd():
+    agent = _agent()
+    obs = torch.randn(64, OBS)
+    pi = agent.actor.normalised(obs)
+    loss = -agent.critic.q1(obs, pi).mean()
+    loss.backward()
+    expected = [p.grad.clone() for p in agent.actor.parameters()]
+    for p in agent.actor.parameters():
+        p.grad = torch.full_like(p, 123.0)
+    manual = agent._actor_loss_and_grads(obs)
+    torch.testing.assert_close(manual, loss.detach())
+    for p, g in zip(agent.actor.parameters(), expected, strict=True):
+        torch.testing.assert_close(p.grad, g, rtol=1e-5, atol=1e-7)
+    assert all(p.grad is None or not p.grad.eq(123.0).any() for p in agent.critic.parameters())
+
+
+def test_direct_fused_adam_step_equals_optimizer_step():
+    from flightcombat.td3.agent import AdamStep
+
+    torch.manual_seed(0)
+    a, b = TwinCritic(OBS, ACT, (16, 16)), TwinCritic(OBS, ACT, (16, 16))
+    b.load_state_dict(a.state_dict())
+    opt_a = torch.optim.Adam(a.parameters(), lr=1e-2, fused=True)
+    opt_b = torch.optim.Adam(b.parameters(), lr=1e-2, fused=True)
+    step_b = AdamStep(opt_b)
+    assert step_b._direct
+    for _ in range(5):
+        obs, act, y = torch.randn(32, OBS), torch.rand(32, ACT), torch.randn(32)
+        for net, step in ((a, opt_a.step), (b, step_b)):
+            net.mse_and_grads(obs, act, y)
+            step()
+    for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
+        torch.testing.assert_close(pa, pb, rtol=0, atol=0)
+    sa, sb = opt_a.state_dict()["state"], opt_b.state_dict()["state"]
+    for k in sa:
+        assert float(sa[k]["step"]) == float(sb[k]["step"]) == 5
+        torch.testing.assert_close(sa[k]["exp_avg_sq"], sb[k]["exp_avg_sq"], rtol=0, atol=0)
