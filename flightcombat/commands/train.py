@@ -12,6 +12,8 @@ TD3 config (see ``configs/pendulum_td3.toml``)::
     [env_kwargs]                  # passed to gymnasium.make
     [td3]                         # flightcombat.td3.TD3Config
     [train]                       # flightcombat.td3.TrainConfig
+    [workers]                     # optional: flightcombat.td3.distributed.WorkersConfig
+                                  # (workers = N acts in N processes; --workers N, --ray)
 """
 
 from __future__ import annotations
@@ -49,6 +51,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (default: cpu)")
     p.add_argument("--seed", type=int, help="overrides [train] seed")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="act in N parallel rollout workers while the learner learns (overrides [workers])",
+    )
+    p.add_argument("--ray", action="store_true", help="run the workers as Ray actors (local Ray)")
+    p.add_argument(
+        "--ray-address",
+        metavar="ADDRESS",
+        help="run the workers on this Ray cluster (ray start --head prints it); implies --ray",
+    )
     p.set_defaults(func=run)
 
 
@@ -107,16 +121,37 @@ def _run_td3(
         raise ValueError(
             f"{source}: env_id {env_id!r} is not a registered Gymnasium env ({exc})"
         ) from exc
-    result = train(
-        env_id,
-        td3_cfg,
-        run_dir,
-        resume=resume,
-        train_config=train_cfg,
-        device=args.device,
-        env_kwargs=_table(doc, "env_kwargs", source),
-        env_name=env_id,
-    )
+    workers_table = _table(doc, "workers", source)
+    if args.workers is not None:
+        workers_table["workers"] = args.workers
+    if args.ray or args.ray_address:
+        workers_table["backend"] = "ray"
+    if args.ray_address:
+        workers_table["ray_address"] = args.ray_address
+    if workers_table.get("workers", 0):
+        from flightcombat.td3.distributed import WorkersConfig, train_distributed
+
+        result = train_distributed(
+            env_id,
+            td3_cfg,
+            run_dir,
+            resume=resume,
+            workers=WorkersConfig.from_dict(workers_table),
+            train_config=train_cfg,
+            device=args.device,
+            env_kwargs=_table(doc, "env_kwargs", source),
+        )
+    else:
+        result = train(
+            env_id,
+            td3_cfg,
+            run_dir,
+            resume=resume,
+            train_config=train_cfg,
+            device=args.device,
+            env_kwargs=_table(doc, "env_kwargs", source),
+            env_name=env_id,
+        )
     val = "n/a" if result.validation_reward is None else f"{result.validation_reward:.1f}"
     succ = (
         ""
@@ -140,7 +175,7 @@ def _run_dubins_selfplay(
 
 #: trainer name -> (function, top-level keys it reads besides "trainer").
 TRAINERS: dict[str, tuple[Callable[..., int], frozenset[str]]] = {
-    "td3": (_run_td3, frozenset({"env_id", "env_kwargs", "td3", "train"})),
+    "td3": (_run_td3, frozenset({"env_id", "env_kwargs", "td3", "train", "workers"})),
     "dubins_selfplay": (_run_dubins_selfplay, frozenset({"env_kwargs", "td3", "selfplay"})),
 }
 

@@ -1,0 +1,82 @@
+"""TD3 with rollout workers: a worker killed mid-run, and training still ends right."""
+
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from flightcombat.td3.checkpoint import read_checkpoint
+from flightcombat.td3.config import TD3Config, TrainConfig
+from flightcombat.td3.distributed import WorkersConfig, train_distributed
+from flightcombat.td3.networks import load_policy
+
+TOTAL = 1200
+
+
+def _kill_first_worker_after(pools, buffer_fill_s=2.0):
+    """Kill worker 0 once the pool is up and has been working for a while."""
+
+    def killer():
+        while not pools:
+            time.sleep(0.1)
+        time.sleep(buffer_fill_s)
+        os.kill(pools[0].pids[0], signal.SIGKILL)
+
+    t = threading.Thread(target=killer, daemon=True)
+    t.start()
+    return t
+
+
+def _train(tmp_path, backend):
+    pools = []
+    killer = _kill_first_worker_after(pools)
+    result = train_distributed(
+        "Pendulum-v1",
+        TD3Config(hidden_sizes=(32, 32), warmup=300, warmup_unit="steps", batch_size=64),
+        tmp_path / backend,
+        workers=WorkersConfig(workers=2, backend=backend, chunk_steps=25, weights_every_updates=50),
+        train_config=TrainConfig(
+            total_steps=TOTAL,
+            validation_every_episodes=0,
+            log_every_steps=300,
+            checkpoint_every_steps=500,
+            progress=False,
+        ),
+        on_pool=pools.append,
+    )
+    killer.join(timeout=1)
+    return result, pools[0]
+
+
+def _check(result, pool, run_dir):
+    assert pool.restarts >= 1
+    assert result.steps == TOTAL
+    ck = read_checkpoint(run_dir / "checkpoint.pt")
+    assert ck["counters"]["step"] == TOTAL
+    buf = ck["buffer"]
+    assert buf is not None
+    # Every transition in the buffer is whole: finite, right shapes, as many as counted.
+    assert int(buf["size"]) == TOTAL  # the counter and the buffer agree
+    for name, array in buf["arrays"].items():
+        a = array.numpy()
+        assert len(a) == TOTAL, name
+        assert np.isfinite(a.astype(np.float64)).all(), name
+    assert load_policy(run_dir / "policy.pt").obs_dim == 3
+
+
+def test_local_workers_survive_a_killed_worker(tmp_path):
+    result, pool = _train(tmp_path, "local")
+    _check(result, pool, tmp_path / "local")
+
+
+def test_ray_workers_survive_a_killed_worker(tmp_path):
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        result, pool = _train(tmp_path, "ray")
+        _check(result, pool, tmp_path / "ray")
+    finally:
+        ray.shutdown()
