@@ -25,6 +25,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "flightcombat.commands.demos",
     "flightcombat.commands.record",
     "flightcombat.commands.replay",
+    "flightcombat.commands.population",
 )
 
 
