@@ -15,9 +15,12 @@ Every value that leaves this module is in metres, m/s, radians, seconds or g.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import os
 from dataclasses import dataclass
+from pathlib import Path
 
 # JSBSim prints its banner and model loading chatter unless told not to before the first
 # executive is created.
@@ -142,6 +145,12 @@ class TrimTable:
     The roll angle matters: off the equator the Coriolis force needs a small bank (~2 mrad at
     37 deg N, 240 m/s) to fly straight; without it the spiral mode takes the aircraft down
     500 m in a minute.
+
+    Solved nodes are also kept on disk (``$FLIGHTCOMBAT_CACHE_DIR``, default
+    ``~/.cache/flightcombat``), keyed by the JSBSim version, the model file's hash, the rate,
+    the arena origin and the grid: filling the table over a whole envelope costs ~10 s, which
+    every new process (a rollout worker, a test run) would otherwise pay again. A node solves
+    to the same bits whatever was solved before it (checked), so the cache changes no result.
     """
 
     def __init__(self, profile: AircraftProfile, frame: EnuFrame, sim_rate_hz: float) -> None:
@@ -158,6 +167,43 @@ class TrimTable:
         self.altitude_step_m = env.trim_altitude_step_m
         self.speed_step_mps = env.trim_speed_step_mps
         self.nodes: dict[tuple[int, int], tuple[float, float, float, float]] = {}
+        self._cache_file = _trim_cache_file(profile, frame, sim_rate_hz)
+        self._load_cache()
+
+    def _load_cache(self) -> None:
+        if self._cache_file is None or not self._cache_file.is_file():
+            return
+        try:
+            data = json.loads(self._cache_file.read_text())
+            self.nodes = {
+                (int(i), int(j)): tuple(float(x) for x in v)  # type: ignore[misc]
+                for i, j, *v in data["nodes"]
+                if len(v) == 4
+            }
+        except (OSError, ValueError, KeyError, TypeError):
+            self.nodes = {}  # a damaged cache is only a slower start
+
+    def _save_cache(self) -> None:
+        if self._cache_file is None:
+            return
+        try:
+            self._cache_file.parent.mkdir(parents=True, exist_ok=True)
+            tmp = self._cache_file.with_suffix(f".{os.getpid()}.tmp")
+            rows = [[i, j, *v] for (i, j), v in sorted(self.nodes.items())]
+            tmp.write_text(json.dumps({"nodes": rows}))
+            os.replace(tmp, self._cache_file)
+        except OSError:
+            pass  # read-only home: keep the table in memory only
+
+    def fill_envelope(self) -> int:
+        """Solve every node the profile's envelope can touch; returns how many there are."""
+        env = self._profile.envelope
+        n_alt = math.ceil((env.altitude_max_m - env.altitude_min_m) / self.altitude_step_m)
+        n_speed = math.ceil((env.speed_max_mps - env.speed_min_mps) / self.speed_step_mps)
+        for i in range(n_alt + 1):
+            for j in range(n_speed + 1):
+                self._node(i, j)
+        return (n_alt + 1) * (n_speed + 1)
 
     def _node(self, i: int, j: int) -> tuple[float, float, float, float]:
         values = self.nodes.get((i, j))
@@ -169,6 +215,7 @@ class TrimTable:
                 self.altitude_origin_m + i * self.altitude_step_m,
                 self.speed_origin_mps + j * self.speed_step_mps,
             )
+            self._save_cache()
         return values
 
     def _solve(
@@ -246,6 +293,37 @@ _CANONICAL_IC = (
     ("ic/v-fps", 0.0),
     ("ic/w-fps", 0.0),
 )
+
+
+#: Where trim tables are cached between processes (see TrimTable); "off" disables it.
+TRIM_CACHE_ENV = "FLIGHTCOMBAT_CACHE_DIR"
+
+
+def _trim_cache_file(profile: AircraftProfile, frame: EnuFrame, sim_rate_hz: float) -> Path | None:
+    root = os.environ.get(TRIM_CACHE_ENV) or str(Path.home() / ".cache" / "flightcombat")
+    if root == "off":
+        return None
+    model_dir = Path(jsbsim.get_default_root_dir()) / "aircraft" / profile.jsbsim_model
+    model_file = model_dir / f"{profile.jsbsim_model}.xml"
+    digest = hashlib.sha256()
+    try:
+        digest.update(model_file.read_bytes())
+    except OSError:
+        return None  # a model from elsewhere: no cache rather than a wrong one
+    env = profile.envelope
+    key = (
+        jsbsim.__version__,
+        profile.jsbsim_model,
+        sim_rate_hz,
+        frame.lat0_rad,
+        frame.lon0_rad,
+        env.altitude_min_m,
+        env.speed_min_mps,
+        env.trim_altitude_step_m,
+        env.trim_speed_step_mps,
+    )
+    digest.update(repr(key).encode())
+    return Path(root) / f"trim-{profile.jsbsim_model}-{digest.hexdigest()[:16]}.json"
 
 
 def _load_executive(profile: AircraftProfile, dt_s: float) -> jsbsim.FGFDMExec:

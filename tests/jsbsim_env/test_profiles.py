@@ -71,3 +71,22 @@ def test_airframe_trims_and_holds_level_flight_for_60_s(name):
     assert worst_ft < 200.0, f"{name} drifted {worst_ft:.0f} ft in 60 s"
     assert abs(s.airspeed_mps - v0) < 10.0
     assert abs(math.degrees(s.roll_rad)) < 5.0
+
+
+def test_trim_cache_round_trips_and_survives_damage(tmp_path, monkeypatch):
+    from flightcombat.jsbsim_env.simulator import TRIM_CACHE_ENV, TrimTable
+
+    monkeypatch.setenv(TRIM_CACHE_ENV, str(tmp_path))
+    profile = load_profile("f16")
+    frame = EnuFrame(math.radians(37.0), math.radians(-116.0))
+    first = TrimTable(profile, frame, 120.0)
+    values = first.lookup(5100.0, 243.0)
+    files = list(tmp_path.glob("trim-f16-*.json"))
+    assert len(files) == 1
+    second = TrimTable(profile, frame, 120.0)
+    assert len(second.nodes) == 4
+    assert second.lookup(5100.0, 243.0) == values  # bit for bit, without solving
+    files[0].write_text("{not json")
+    third = TrimTable(profile, frame, 120.0)
+    assert third.nodes == {}
+    assert third.lookup(5100.0, 243.0) == values
