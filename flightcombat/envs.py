@@ -20,6 +20,13 @@ from flightcombat.jsbsim_env.parallel import F16DogfightParallelEnv
 OPPONENTS: dict[str, Callable[[], Opponent] | str] = {
     "straight": StraightOpponent,
     "level_turn": LevelTurnOpponent,
+    # The autopilot's maneuver library (flightcombat.autopilot.maneuvers).
+    "climb": "flightcombat.autopilot.maneuvers:ClimbPilot",
+    "break_turn": "flightcombat.autopilot.maneuvers:BreakTurnPilot",
+    "autopilot": "flightcombat.autopilot.maneuvers:PursuitExpert",
+    # PID-flown versions of the two scripted pilots above (tighter holds; a 4 g turn).
+    "ap_straight": "flightcombat.autopilot.maneuvers:StraightPilot",
+    "ap_level_turn": "flightcombat.autopilot.maneuvers:LevelTurnPilot",
 }
 #: Prefix for a saved policy: ``policy:path/to/model.pt``.
 POLICY_PREFIX = "policy:"

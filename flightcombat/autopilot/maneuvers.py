@@ -1,0 +1,365 @@
+"""The maneuver library: autopilot pilots that fly a seat through the ``Opponent`` protocol.
+
+Every pilot reads the :class:`~flightcombat.jsbsim_env.seat.SeatView` only
+(``uses_observation = False``), is deterministic under ``reset(seed)``, and flies its
+maneuver with the PID loops of :mod:`flightcombat.autopilot` (gains from the airframe
+profile's ``[autopilot]`` table), protected by ground avoidance and the g limit. Registered
+names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expert's
+(``autopilot``) against each, measured as in the README.
+
+| name            | what it does                                 | when it wins            |
+|-----------------|----------------------------------------------|-------------------------|
+| `ap_straight`   | wings level at its start altitude, course    | never on purpose: the   |
+|                 | and speed (PID holds)                        | easiest target          |
+| `ap_level_turn` | a sustained level turn at a fixed g (4 g),   | never on purpose; a     |
+|                 | direction drawn at reset, start speed held   | target that needs lead  |
+| `climb`         | a wings-level 20 deg climb on full burner,   | never on purpose; it    |
+|                 | levelling at 12 km                           | outruns a late chaser   |
+| `break_turn`    | straight and level until an attacker within  | survives the attacks it |
+|                 | 3 km points at it from behind, then a break  | sees in time, and can   |
+|                 | into it and the expert's fight               | reverse on an overshoot |
+| `autopilot`     | the pursuit expert (:class:`PursuitExpert`): | against every pilot     |
+|                 | lead pursuit, hold-fire offset, gun-solution | above; against itself   |
+|                 | tracking, closure on a braking curve, break  | from mirrored starts,   |
+|                 | when threatened, ground avoidance            | evenly (mostly draws)   |
+
+(The env's own scripted ``straight`` and ``level_turn`` pilots, in
+``flightcombat.jsbsim_env.opponents``, keep those two names.)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flightcombat.autopilot.config import AutopilotConfig, autopilot_config
+from flightcombat.autopilot.guidance import (
+    Aim,
+    Protections,
+    Steering,
+    SteeringCommand,
+    gun_solution,
+    lag_pursuit,
+    lead_pursuit,
+    offset_aim,
+    pure_pursuit,
+)
+from flightcombat.autopilot.outer import Autopilot
+from flightcombat.jsbsim_env.seat import SeatView
+from flightcombat.jsbsim_env.units import DEG_TO_RAD
+
+#: The env's default decision step (s); a pilot learns the real one from its first two views.
+DEFAULT_DECISION_DT_S = 0.1
+#: Full afterburner and military power, as throttle commands (f16: 1.0 and 0.5).
+FULL_BURNER_CMD = 1.0
+
+
+def closure_schedule_mps(range_error_m: float, p) -> float:
+    """The closure to fly at ``range_error_m`` beyond the desired range: a braking curve
+    far out, linear near it (see :class:`PursuitConfig`)."""
+    linear = p.closure_gain_per_s * range_error_m
+    if range_error_m > 0.0:
+        braking = math.sqrt(2.0 * p.braking_decel_mps2 * range_error_m)
+        want = min(braking, linear)
+    else:
+        want = linear
+    return min(max(want, -p.max_separation_rate_mps), p.max_overtake_mps)
+
+
+class AutopilotPilot:
+    """Base of the maneuver library: builds the loops for the seat's airframe on first use.
+
+    ``dt_s`` is the env's decision step; left ``None``, it is read off the first two views
+    (``SeatView.time_s``) and fixed from then on, so that ``gymnasium.make(...,
+    opponent="autopilot", decision_rate_hz=20)`` tunes nothing by hand.
+    """
+
+    name = "autopilot_pilot"
+    uses_observation = False
+
+    def __init__(self, config: AutopilotConfig | None = None, dt_s: float | None = None) -> None:
+        self._given_config = config
+        self._given_dt_s = dt_s
+        self.config: AutopilotConfig | None = None
+        self.autopilot: Autopilot | None = None
+        self.steering: Steering | None = None
+        self.protections: Protections | None = None
+        self._profile_name: str | None = None
+        self._dt_s = dt_s
+        self._first_time_s: float | None = None
+        self.rng = np.random.default_rng()
+
+    # -- the protocol ---------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+        self._first_time_s = None
+        self._started = False
+
+    def act(self, observation: np.ndarray | None, view: SeatView) -> np.ndarray:
+        self._prepare(view)
+        return self.fly(view)
+
+    # -- for subclasses -------------------------------------------------------------------
+    def start(self, view: SeatView) -> None:
+        """Called on the first step of an episode, after the loops are reset."""
+
+    def fly(self, view: SeatView) -> np.ndarray:
+        raise NotImplementedError
+
+    def protected(self, view: SeatView, cmd: SteeringCommand) -> tuple[SteeringCommand, bool]:
+        """``cmd`` unless the ground is near: then the recovery (and True)."""
+        if self.protections.needs_recovery(view.own):
+            return self.protections.recovery(view.own, self.steering), True
+        return cmd, False
+
+    # -- plumbing -------------------------------------------------------------------------
+    def _build(self, view: SeatView, dt_s: float) -> None:
+        profile = view.own_profile
+        config = self._given_config or autopilot_config(profile)
+        self.config = config
+        self.autopilot = Autopilot(config, dt_s)
+        self.steering = Steering(config.guidance, dt_s)
+        self.protections = Protections(config.guidance, profile.limits.altitude_floor_m,
+                                       config.inner.max_load_factor_g)
+        self._profile_name = profile.name
+
+    def _prepare(self, view: SeatView) -> None:
+        if self._first_time_s is None:
+            self._first_time_s = view.time_s
+            if self.autopilot is None or self._profile_name != view.own_profile.name:
+                self._build(view, self._dt_s or DEFAULT_DECISION_DT_S)
+            self.autopilot.reset(view.own_trim_throttle_cmd)
+            self.steering.reset()
+            self.protections.reset()
+            self.start(view)
+        elif self._dt_s is None:
+            # Second step of the first episode: the env's step is now known; rebuild the
+            # loops at it (one step of integrator history is all that is lost).
+            dt = view.time_s - self._first_time_s
+            if not dt > 0.0:
+                raise ValueError(f"{self.name}: time did not advance between steps ({dt} s)")
+            self._dt_s = dt
+            if abs(dt - self.autopilot.dt_s) > 1e-9:
+                integral = self.autopilot.inner.airspeed_pid.integral
+                self._build(view, dt)
+                self.autopilot.reset(integral)
+
+
+class StraightPilot(AutopilotPilot):
+    """Straight and level at the start altitude, heading and speed (PID holds)."""
+
+    name = "straight"
+
+    def start(self, view: SeatView) -> None:
+        s = view.own
+        self.heading_rad, self.altitude_m, self.speed_mps = s.yaw_rad, s.altitude_m, s.airspeed_mps
+
+    def fly(self, view: SeatView) -> np.ndarray:
+        s = view.own
+        ap = self.autopilot
+        bank = ap.outer.bank_for_heading(s, self.heading_rad)
+        roll_error, n = ap.outer.hold(s, bank, self.altitude_m)
+        cmd, _ = self.protected(view, SteeringCommand(roll_error, n))
+        return ap.fly(s, cmd.roll_error_rad, cmd.load_factor_g, speed_mps=self.speed_mps)
+
+
+class LevelTurnPilot(AutopilotPilot):
+    """A sustained level turn at ``load_factor_g`` at the start altitude and speed; the
+    direction is drawn at each reset (or fixed with ``direction=+1`` right / ``-1`` left)."""
+
+    name = "level_turn"
+
+    def __init__(self, load_factor_g: float = 4.0, direction: float | None = None,
+                 config: AutopilotConfig | None = None, dt_s: float | None = None) -> None:
+        super().__init__(config, dt_s)
+        if not 1.0 < load_factor_g <= 9.0:
+            raise ValueError(f"load_factor_g = {load_factor_g} must be in (1, 9] g")
+        if direction is not None and direction not in (-1, 1):
+            raise ValueError(f"direction = {direction} must be +1 (right), -1 (left) or None")
+        self.load_factor_g = load_factor_g
+        self._fixed_direction = direction
+        self.direction = 1.0
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.direction = float(self._fixed_direction or (1 if self.rng.random() < 0.5 else -1))
+
+    def start(self, view: SeatView) -> None:
+        self.altitude_m, self.speed_mps = view.own.altitude_m, view.own.airspeed_mps
+
+    def fly(self, view: SeatView) -> np.ndarray:
+        s = view.own
+        ap = self.autopilot
+        roll_error, n = ap.outer.level_turn(s, self.load_factor_g, self.direction, self.altitude_m)
+        cmd, _ = self.protected(view, SteeringCommand(roll_error, n))
+        return ap.fly(s, cmd.roll_error_rad, cmd.load_factor_g, speed_mps=self.speed_mps)
+
+
+class ClimbPilot(AutopilotPilot):
+    """A wings-level climb at ``climb_angle_deg`` on full burner from the start heading,
+    levelling off at ``ceiling_m`` (then straight and level there at the speed it has)."""
+
+    name = "climb"
+
+    def __init__(self, climb_angle_deg: float = 20.0, ceiling_m: float = 12_000.0,
+                 config: AutopilotConfig | None = None, dt_s: float | None = None) -> None:
+        super().__init__(config, dt_s)
+        if not 0.0 < climb_angle_deg <= 60.0:
+            raise ValueError(f"climb_angle_deg = {climb_angle_deg} must be in (0, 60] degrees")
+        self.climb_angle_rad = climb_angle_deg * DEG_TO_RAD
+        self.ceiling_m = ceiling_m
+
+    def start(self, view: SeatView) -> None:
+        self.heading_rad = view.own.yaw_rad
+        self.level_speed_mps: float | None = None
+
+    def fly(self, view: SeatView) -> np.ndarray:
+        s = view.own
+        ap = self.autopilot
+        bank = ap.outer.bank_for_heading(s, self.heading_rad)
+        if s.altitude_m < self.ceiling_m - 300.0 and self.level_speed_mps is None:
+            # Fly the climb angle: a vertical speed of V sin(gamma).
+            vs = s.airspeed_mps * math.sin(self.climb_angle_rad)
+            lift = ap.outer.vertical_lift_g(s, vs)
+            roll_error = math.remainder(bank - s.roll_rad, 2.0 * math.pi)
+            n = lift / max(math.cos(s.roll_rad), 0.2)
+            cmd, _ = self.protected(view, SteeringCommand(roll_error, n))
+            return ap.fly(s, cmd.roll_error_rad, cmd.load_factor_g, throttle_cmd=FULL_BURNER_CMD)
+        if self.level_speed_mps is None:
+            self.level_speed_mps = s.airspeed_mps
+        roll_error, n = ap.outer.hold(s, bank, self.ceiling_m)
+        cmd, _ = self.protected(view, SteeringCommand(roll_error, n))
+        return ap.fly(s, cmd.roll_error_rad, cmd.load_factor_g, speed_mps=self.level_speed_mps)
+
+
+class PursuitExpert(AutopilotPilot):
+    """The full pursuit expert (see the module table and :class:`PursuitConfig`).
+
+    Each step, in priority order:
+
+    1. ground avoidance, if the floor is near (:class:`Protections`);
+    2. defensive break, if the opponent is behind and pointing at us inside its gun range:
+       a max-g turn with the lift vector on the attacker (the nose pointed at it);
+    3. inside gun-mode range and angle: the gun solution, with the LOS rate fed forward;
+    4. otherwise lead pursuit (lag pursuit while closing too fast inside the target's turn);
+
+    with the throttle holding the overtake that brings it to ``desired_range_m`` behind the
+    target, and full burner whenever the fight is not a tail chase.
+    """
+
+    name = "autopilot"
+
+    def __init__(self, config: AutopilotConfig | None = None, dt_s: float | None = None) -> None:
+        super().__init__(config, dt_s)
+        self.mode = "pursuit"
+
+    def start(self, view: SeatView) -> None:
+        self.mode = "pursuit"
+
+    def threatened(self, view: SeatView) -> bool:
+        """The opponent is behind us (off our nose by more than 90 deg), inside
+        ``threat_range_m`` and pointing at us (its ATA on us below ``threat_ata_deg``)."""
+        p = self.config.pursuit
+        g, tg = view.geometry, view.target_geometry
+        return (g.range_m < p.threat_range_m and tg.ata_rad < p.threat_ata_deg * DEG_TO_RAD
+                and g.gun_angle_rad > 0.5 * math.pi)
+
+    def choose_aim(self, view: SeatView) -> tuple[str, Aim]:
+        p = self.config.pursuit
+        g = view.geometry
+        if self.threatened(view):
+            # Break: the nose at the attacker at the g limit (the steering saturates), which
+            # puts the lift vector on it, raises its angle off and denies it a gun solution.
+            return "break", pure_pursuit(view)
+        if g.range_m < p.gun_mode_range_m and g.gun_angle_rad < p.gun_mode_angle_deg * DEG_TO_RAD:
+            mode, aim = "gun", gun_solution(view, p.gun_prediction_s)
+        elif (g.range_m < p.lag_range_m and g.aa_rad > p.lag_min_aa_deg * DEG_TO_RAD
+              and g.gun_angle_rad > p.turning_angle_deg * DEG_TO_RAD):
+            # In front of the target's wing line, close: a pursuit curve would overshoot
+            # (and fly a scissors); aim behind it and turn the angle into position.
+            mode, aim = "lag", lag_pursuit(view, p.lag_s)
+        else:
+            speed = max(view.own.airspeed_mps, 1.0)
+            lead_s = min(p.lead_fraction * g.range_m / speed, p.max_lead_s)
+            mode, aim = "lead", lead_pursuit(view, lead_s)
+        if g.range_m > p.open_fire_range_m:
+            los = pure_pursuit(view).rel_position_m
+            aim = offset_aim(aim, los, p.hold_fire_offset_deg * DEG_TO_RAD)
+        return mode, aim
+
+    def throttle(self, view: SeatView, mode: str) -> float:
+        """The airspeed to hold (m/s TAS)."""
+        p = self.config.pursuit
+        g, s = view.geometry, view.own
+        tas_per_cas = s.airspeed_mps / max(s.calibrated_airspeed_mps, 1.0)
+        tas_per_mach = s.airspeed_mps / max(s.mach, 1e-3)
+        max_speed = min(p.max_cas_mps * tas_per_cas, p.max_mach * tas_per_mach)
+        if g.gun_angle_rad > p.turning_angle_deg * DEG_TO_RAD and mode != "gun":
+            return min(p.corner_cas_mps * tas_per_cas, max_speed)
+        want = closure_schedule_mps(g.range_m - p.desired_range_m, p)
+        speed = s.airspeed_mps + (want - g.closure_mps)
+        return min(max(speed, p.min_fight_speed_mps), max_speed)
+
+    def fly(self, view: SeatView) -> np.ndarray:
+        s = view.own
+        mode, aim = self.choose_aim(view)
+        aim = self.protections.soft_deck(s, aim)
+        cmd = self.steering.point(s, aim, track=mode == "gun")
+        cmd, recovering = self.protected(view, cmd)
+        if recovering:
+            mode = "recover"
+        self.mode = mode
+        # Gentle rolls while tracking: a fast roll at alpha slews the nose sideways (beta,
+        # which the f16's rudder cannot take out) and borrows the tailerons from pitch.
+        limit = self.config.pursuit.tracking_aileron_limit if mode == "gun" else 1.0
+        return self.autopilot.fly(s, cmd.roll_error_rad, cmd.load_factor_g,
+                                  speed_mps=self.throttle(view, mode), aileron_limit=limit)
+
+
+class BreakTurnPilot(PursuitExpert):
+    """Straight and level (PID holds) until threatened, then a break turn into the attacker
+    at the g limit, and from then on the pursuit expert's fight (it reverses onto the
+    attacker once the threat has passed, and shoots if it gets the chance)."""
+
+    name = "break_turn"
+
+    def start(self, view: SeatView) -> None:
+        super().start(view)
+        s = view.own
+        self.heading_rad, self.altitude_m, self.speed_mps = s.yaw_rad, s.altitude_m, s.airspeed_mps
+        self.engaged = False
+        self.mode = "cruise"
+
+    def fly(self, view: SeatView) -> np.ndarray:
+        if not self.engaged and self.threatened(view):
+            self.engaged = True
+        if self.engaged:
+            return super().fly(view)
+        s = view.own
+        ap = self.autopilot
+        bank = ap.outer.bank_for_heading(s, self.heading_rad)
+        roll_error, n = ap.outer.hold(s, bank, self.altitude_m)
+        cmd, _ = self.protected(view, SteeringCommand(roll_error, n))
+        return ap.fly(s, cmd.roll_error_rad, cmd.load_factor_g, speed_mps=self.speed_mps)
+
+
+#: The maneuver library by opponent name (``flightcombat.envs.OPPONENTS`` registers them).
+MANEUVERS: dict[str, type[AutopilotPilot]] = {
+    "ap_straight": StraightPilot,
+    "ap_level_turn": LevelTurnPilot,
+    "climb": ClimbPilot,
+    "break_turn": BreakTurnPilot,
+    "autopilot": PursuitExpert,
+}
+
+__all__ = [
+    "MANEUVERS",
+    "BreakTurnPilot",
+    "AutopilotPilot",
+    "ClimbPilot",
+    "LevelTurnPilot",
+    "PursuitExpert",
+    "StraightPilot",
+    "closure_schedule_mps",
+]
