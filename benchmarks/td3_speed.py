@@ -22,8 +22,10 @@ from __future__ import annotations
 import os
 
 # As `flightcombat train` does: sleeping, not spinning, OpenMP workers (the cores are shared).
-# Set OMP_WAIT_POLICY=ACTIVE in the environment to measure libgomp's spinning default instead.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# To measure libgomp's default instead, set GOMP_SPINCOUNT=300000 (its default spin count) or
+# OMP_WAIT_POLICY yourself; on a loaded 2-core machine spinning made every figure 2-3x worse.
+if "GOMP_SPINCOUNT" not in os.environ:
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import argparse  # noqa: E402
 import statistics  # noqa: E402
@@ -199,7 +201,8 @@ def main() -> None:
     torch.manual_seed(0)
     print(
         f"torch {torch.__version__}, {threads} threads, {os.cpu_count()} CPUs, "
-        f"OMP_WAIT_POLICY={os.environ['OMP_WAIT_POLICY']}, load {os.getloadavg()[0]:.1f}, "
+        f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}, "
+        f"GOMP_SPINCOUNT={os.environ.get('GOMP_SPINCOUNT')}, load {os.getloadavg()[0]:.1f}, "
         f"batch {args.batch}, "
         f"obs {args.obs_dim}, act {args.act_dim}, {args.updates} updates x "
         f"{args.rounds} rounds"
