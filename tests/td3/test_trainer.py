@@ -248,3 +248,13 @@ def test_vector_env_instances_same_step_and_next_step(tmp_path):
 def test_cuda_without_a_gpu_is_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match="device 'cuda' asked for, but torch sees no CUDA device"):
         train("Pendulum-v1", TINY, tmp_path / "run", train_config=_tc(), device="cuda")
+
+
+def test_observation_normaliser_trains_and_travels_with_the_policy(tmp_path):
+    cfg = TINY.replace(normalize_obs=True)
+    res = train("Pendulum-v1", cfg, tmp_path / "run", train_config=_tc(total_steps=400))
+    assert res.updates == 200
+    policy = load_policy(res.policy_path)
+    assert policy.normaliser is not None and policy.normaliser.count == 400
+    ck = read_checkpoint(tmp_path / "run" / "checkpoint.pt")
+    assert ck["agent"]["normaliser"]["count"] == 400
