@@ -258,3 +258,17 @@ def test_observation_normaliser_trains_and_travels_with_the_policy(tmp_path):
     assert policy.normaliser is not None and policy.normaliser.count == 400
     ck = read_checkpoint(tmp_path / "run" / "checkpoint.pt")
     assert ck["agent"]["normaliser"]["count"] == 400
+
+
+def test_demo_seeded_training_logs_the_bc_term(tmp_path):
+    from flightcombat.td3 import ReplayBuffer
+
+    rng = np.random.default_rng(0)
+    n = 300
+    obs = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
+    demos = ReplayBuffer.from_arrays(obs, rng.uniform(-2, 2, (n, 1)), -np.ones(n), obs, np.zeros(n))
+    cfg = TINY.replace(bc="q_filter", demo_share=0.5)
+    train("Pendulum-v1", cfg, tmp_path / "run", train_config=_tc(total_steps=400), demos=demos)
+    assert _rows(tmp_path / "run")[-1]["bc_loss"] != ""
+    with pytest.raises(ValueError, match="needs demonstrations"):
+        train("Pendulum-v1", cfg, tmp_path / "other", train_config=_tc())
