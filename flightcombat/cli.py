@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "flightcombat.commands.plot",
     "flightcombat.commands.eval",
     "flightcombat.commands.demos",
+    "flightcombat.commands.bc",
     "flightcombat.commands.record",
     "flightcombat.commands.replay",
     "flightcombat.commands.population",
