@@ -44,6 +44,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="straight,level_turn",
         help="comma-separated opponents for the closed-loop table",
     )
+    p.add_argument("--no-expert-eval", action="store_true",
+                   help="skip the expert's side of the closed-loop table (it does not change)")
     p.add_argument("--hidden", default="256,256", help="hidden layer widths (default 256,256)")
     p.add_argument("--epochs", type=int, default=200, help="most epochs (early stopping)")
     p.add_argument("--seed", type=int, default=0)
