@@ -20,13 +20,9 @@ from flightcombat.jsbsim_env.profiles import AircraftProfile
 
 
 def _bank_gains() -> PIDGains:
-    # Aileron (a roll-rate command in the f16 FCS: ~3 rad/s per unit at 200-280 m/s) per
-    # radian of bank error; kd per rad/s of measured roll rate. Tuned on bank steps of 10,
-    # 60, 85 and 120 deg at 2-8 km, 200-400 m/s: 90 % rise in 0.5-1.6 s, overshoot <= 7 %.
-    # kd = 0.35 damped the low-speed steps better but, once the FCS reaches its commanded
-    # rate within one 0.1 s step (q above ~60 kPa, M > 1.05 at 3 km), kd x 3 rad/s > 1 and
-    # the loop rang at 5 Hz (+-50 deg/s); 0.15 keeps that product near 0.5.
-    return PIDGains(kp=1.5, ki=0.1, kd=0.15)
+    # Roll-rate command (rad/s) per radian of bank error: a 0.4 s time constant on the last
+    # degrees; the integrator (at most 0.3 rad/s) trims the overbanking of steep turns.
+    return PIDGains(kp=2.5, ki=0.3, output_min=-3.5, output_max=3.5, integral_limit=0.3)
 
 
 def _load_factor_gains() -> PIDGains:
@@ -91,12 +87,23 @@ class InnerLoopConfig:
     load_factor_schedule: LoadFactorSchedule = field(default_factory=LoadFactorSchedule)
     sideslip: PIDGains = field(default_factory=_sideslip_gains)
     airspeed: PIDGains = field(default_factory=_airspeed_gains)
+    #: Roll-rate limit (rad/s), and the roll acceleration the bank loop plans its stop with
+    #: (rad/s^2): the braking curve sqrt(2 a |error|) caps the roll-rate command, so a roll
+    #: ends where it should without a reversal of the aileron.
+    max_roll_rate_rps: float = 2.0
+    max_roll_accel_rps2: float = 2.0
+    #: The bank loop's integrator runs only inside this bank error (rad, ~5 deg).
+    bank_integrate_within_rad: float = 0.09
+    #: The f16 FCS's roll rate per unit of aileron command (measured: 2.6 rad/s at 200 m/s,
+    #: 8 km; 3.0 at 280 m/s, 3 km), fed forward; and aileron per rad/s of roll-rate error.
+    roll_rate_per_aileron_rps: float = 2.8
+    roll_rate_gain: float = 0.4
     #: Aileron slew-rate limit (per s), lowered linearly from ``roll_limit_start_g`` to
     #: ``aileron_slew_at_max_g_per_s`` at the g limit: on the f16 model a change of aileron
     #: moves the load factor by ~4.5 g per unit (its tailerons) until the FCS's pitch loop
     #: takes it out ~0.4 s later (measured: 0 -> 0.35 in one step, -1.6 g; a reversal to
     #: -0.35, +2.9 g). 8 g pulls ended in over-g terminations before these limits.
-    aileron_slew_per_s: float = 4.0
+    aileron_slew_per_s: float = 1.2
     aileron_slew_at_max_g_per_s: float = 0.5
     #: The g limit of every command (chosen: 2.5 g inside the engagement's 10 g over-g
     #: termination, for the overshoot of a g step (~0.5 g) and the f16 model's roll-pitch
@@ -124,6 +131,13 @@ class InnerLoopConfig:
     speedbrake_close_error_mps: float = 3.0
 
     def __post_init__(self) -> None:
+        check_range("autopilot.inner.max_roll_rate_rps", self.max_roll_rate_rps, 0.1, 10.0)
+        check_range("autopilot.inner.max_roll_accel_rps2", self.max_roll_accel_rps2, 0.1, 100.0)
+        check_range("autopilot.inner.roll_rate_per_aileron_rps", self.roll_rate_per_aileron_rps,
+                    0.1, 20.0)
+        check_range("autopilot.inner.bank_integrate_within_rad", self.bank_integrate_within_rad,
+                    0.0, 3.2)
+        check_range("autopilot.inner.roll_rate_gain", self.roll_rate_gain, 0.0, 5.0)
         check_range("autopilot.inner.aileron_slew_per_s", self.aileron_slew_per_s, 0.1, 100.0)
         check_range("autopilot.inner.aileron_slew_at_max_g_per_s", self.aileron_slew_at_max_g_per_s,
                     0.05, self.aileron_slew_per_s)
@@ -258,6 +272,8 @@ class PursuitConfig:
     lag_range_m: float = 1500.0
     lag_min_aa_deg: float = 90.0
     lag_s: float = 1.5
+    #: Hysteresis (deg) on leaving lag pursuit (chosen).
+    mode_hysteresis_deg: float = 15.0
     #: Range the expert tries to hold behind its target (m): inside the gun's 600 m
     #: full-effect range, well outside its 150 m minimum.
     desired_range_m: float = 450.0
@@ -288,6 +304,7 @@ class PursuitConfig:
         check_range(f"{w}.lag_range_m", self.lag_range_m, 0.0, 20000.0)
         check_range(f"{w}.lag_min_aa_deg", self.lag_min_aa_deg, 0.0, 180.0)
         check_range(f"{w}.lag_s", self.lag_s, 0.0, 30.0)
+        check_range(f"{w}.mode_hysteresis_deg", self.mode_hysteresis_deg, 0.0, 90.0)
         check_range(f"{w}.threat_range_m", self.threat_range_m, 0.0, 20000.0)
         check_range(f"{w}.threat_ata_deg", self.threat_ata_deg, 0.0, 180.0)
         check_range(f"{w}.gun_mode_range_m", self.gun_mode_range_m, 100.0, 10000.0)

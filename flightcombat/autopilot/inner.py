@@ -3,8 +3,8 @@ into the env's 5-axis action.
 
 | loop          | command          | actuator           | law                                 |
 |---------------|------------------|--------------------|-------------------------------------|
-| bank hold     | bank error (rad) | aileron            | PID, damping on the measured roll   |
-|               |                  |                    | rate; slew and roll-g limits        |
+| bank hold     | bank error (rad) | aileron            | PI -> roll-rate command (braking    |
+|               |                  |                    | curve, roll-g limit) -> aileron     |
 | load factor   | Nz (g)           | elevator (aft =    | scheduled feedforward + scheduled   |
 |               |                  | pull)              | PI; g limits and onset limit        |
 | coordination  | sideslip -> 0    | rudder             | PI on beta                          |
@@ -51,7 +51,7 @@ class InnerCommand:
     speed_mps: float | None = None
     throttle_cmd: float | None = None
     speedbrake: bool | None = None
-    #: Aileron authority (0-1]: the roll-rate limit, ~180 deg/s per unit on the f16.
+    #: Share (0-1] of the roll-rate limit available (gentle rolls while tracking).
     aileron_limit: float = 1.0
 
 
@@ -71,6 +71,7 @@ class InnerLoops:
         self._per_g_ref = float(np.interp(sched.reference_cas_mps, self._cas, self._per_g))
         self._speedbrake_open = False
         self._last_aileron = 0.0
+        self.last_roll_rate_cmd_rps = 0.0
         self.last_load_factor_cmd_g = 1.0
 
     def reset(self, trim_throttle_cmd: float = 0.0) -> None:
@@ -85,19 +86,38 @@ class InnerLoops:
 
     # -- the loops --------------------------------------------------------------------------
     def aileron(self, state: AircraftState, roll_error_rad: float, limit: float = 1.0) -> float:
-        """Aileron that nulls a bank error (rad, positive = roll right), within +-``limit``
-        and slewing at most ``aileron_slew_per_s``."""
-        a = self.bank_pid.update(0.0, 0.0, error=roll_error_rad,
-                                 measurement_rate=state.roll_rate_rps)
-        limit = min(limit, self.roll_authority(self.last_load_factor_cmd_g))
-        a = min(max(a, -limit), limit)
-        step = self.aileron_slew_per_s(self.last_load_factor_cmd_g) * self.dt_s
+        """Aileron that nulls a bank error (rad, positive = roll right).
+
+        Two loops: the bank error -> a roll-rate command (PI, then held under the braking
+        curve ``sqrt(2 * max_roll_accel * |error|)`` so that the roll stops where it
+        should, and under the roll-rate limit, times ``limit`` and the roll-g
+        interconnect); the roll-rate command -> aileron (the FCS's own rate gain fed
+        forward, plus a proportional trim on the measured rate). The aileron then slews
+        at most ``aileron_slew_per_s``.
+        """
+        c = self.config
+        # The roll-g interconnect works on the larger of the g asked and the g flown: a g
+        # command that has just been cut does not unload the aircraft at once.
+        n = max(self.last_load_factor_cmd_g, state.load_factor_g)
+        p_max = c.max_roll_rate_rps * self.roll_authority(n) * min(max(limit, 0.0), 1.0)
+        # The integrator trims steady errors only: during a roll the braking curve below
+        # caps the command, which the PID cannot see (it wound up and overshot 4 deg).
+        p_cmd = self.bank_pid.update(0.0, 0.0, error=roll_error_rad,
+                                     integrate=abs(roll_error_rad) < c.bank_integrate_within_rad)
+        brake = math.sqrt(2.0 * c.max_roll_accel_rps2 * abs(roll_error_rad))
+        bound = min(p_max, brake)
+        p_cmd = min(max(p_cmd, -bound), bound)
+        a = p_cmd / c.roll_rate_per_aileron_rps + c.roll_rate_gain * (p_cmd - state.roll_rate_rps)
+        a = min(max(a, -1.0), 1.0)
+        step = self.aileron_slew_per_s(n) * self.dt_s
         a = min(max(a, self._last_aileron - step), self._last_aileron + step)
         self._last_aileron = a
+        self.last_roll_rate_cmd_rps = p_cmd
         return a
 
     def roll_authority(self, load_factor_g: float) -> float:
-        """Aileron limit at a load factor: a roll-g interconnect, as in the real F-16's FCS.
+        """Share of the roll-rate limit at a load factor: a roll-g interconnect, as in the
+        real F-16's FCS.
 
         Full authority up to ``roll_limit_start_g``, then linearly down to
         ``roll_authority_at_max_g`` at the g limit: on the f16 model, stopping a fast roll

@@ -257,6 +257,14 @@ class PursuitExpert(AutopilotPilot):
     def start(self, view: SeatView) -> None:
         self.mode = "pursuit"
 
+    def _lag(self, g, p) -> bool:
+        """Lag-pursuit geometry, with hysteresis (``mode_hysteresis_deg``) on the aspect
+        and angle-off thresholds: an aim that flips between lead and lag reverses the
+        roll, and on the f16 a fast aileron reversal is an over-g."""
+        margin = p.mode_hysteresis_deg * DEG_TO_RAD if self.mode == "lag" else 0.0
+        return (g.range_m < p.lag_range_m and g.aa_rad > p.lag_min_aa_deg * DEG_TO_RAD - margin
+                and g.gun_angle_rad > p.turning_angle_deg * DEG_TO_RAD - margin)
+
     def threatened(self, view: SeatView) -> bool:
         """The opponent is behind us (off our nose by more than 90 deg), inside
         ``threat_range_m`` and pointing at us (its ATA on us below ``threat_ata_deg``)."""
@@ -274,8 +282,7 @@ class PursuitExpert(AutopilotPilot):
             return "break", pure_pursuit(view)
         if g.range_m < p.gun_mode_range_m and g.gun_angle_rad < p.gun_mode_angle_deg * DEG_TO_RAD:
             mode, aim = "gun", gun_solution(view, p.gun_prediction_s)
-        elif (g.range_m < p.lag_range_m and g.aa_rad > p.lag_min_aa_deg * DEG_TO_RAD
-              and g.gun_angle_rad > p.turning_angle_deg * DEG_TO_RAD):
+        elif self._lag(g, p):
             # In front of the target's wing line, close: a pursuit curve would overshoot
             # (and fly a scissors); aim behind it and turn the angle into position.
             mode, aim = "lag", lag_pursuit(view, p.lag_s)

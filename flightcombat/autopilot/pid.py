@@ -104,7 +104,8 @@ class PID:
         self.saturated = False
 
     def update(self, setpoint: float, measurement: float, *, feedforward: float = 0.0,
-               error: float | None = None, measurement_rate: float | None = None) -> float:
+               error: float | None = None, measurement_rate: float | None = None,
+               integrate: bool = True) -> float:
         """One step: returns the saturated output.
 
         Args:
@@ -114,6 +115,8 @@ class PID:
             error: overrides the error (the derivative still acts on the measurement).
             measurement_rate: the measurement's time derivative if the loop measures it
                 (then no finite difference is taken).
+            integrate: False holds the integrator this step (an integrator zone, or a
+                limit applied outside the PID that it cannot see).
         """
         g, dt = self.gains, self.dt_s
         e = setpoint - measurement if error is None else error
@@ -128,7 +131,7 @@ class PID:
         out = min(max(raw, g.output_min), g.output_max)
         self.saturated = out != raw
         # Conditional integration: no integrating into a limit the output already sits at.
-        if g.ki > 0.0 and not ((raw > out and e > 0.0) or (raw < out and e < 0.0)):
+        if integrate and g.ki > 0.0 and not ((raw > out and e > 0.0) or (raw < out and e < 0.0)):
             integral = self.integral + g.ki * e * dt
             self.integral = min(max(integral, self._i_min), self._i_max)
         self.last_output = out
