@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -48,7 +49,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: libgomp (torch's OpenMP) threads spin between parallel regions by default; on a shared
+#: 2-core machine they steal the cores the work needs (a 256x256 TD3 update: ~9 ms sleeping,
+#: 180-340 ms spinning at load 6). Set before any command imports torch; the user's wins.
+OMP_WAIT_POLICY = "PASSIVE"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    if "torch" not in sys.modules:
+        os.environ.setdefault("OMP_WAIT_POLICY", OMP_WAIT_POLICY)
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
