@@ -1,6 +1,6 @@
 """Vehicle-steps per second of the batched Dubins env against a loop over single envs.
 
-Both run the obstacle world (DubinsObstacles-v0's default layout: five rectangles) with
+Both run the obstacle world (DubinsObstacles-v0's default layout: four rectangles) with
 8 LIDAR beams, random actions and autoreset, on one CPU core (the process is pinned to
 one), in the same run. The batched env is the native ``DubinsVectorEnv`` with 1,024
 vehicles; the loop steps ``--loop-envs`` single ``DubinsObstaclesEnv`` one after another,

@@ -41,8 +41,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=int, default=100, help="starts to evaluate (default 100)")
     p.add_argument("--seed", type=int, default=0, help="which block of starts (default 0)")
     p.add_argument("--opponent", default="pure_pursuit",
-                   help="dogfight opponent: pure_pursuit, straight or random")
+                   help="dogfight opponent: pure_pursuit (default), precise_pursuit, straight"
+                        " or random")
     p.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    p.add_argument("--picture", type=Path, metavar="PNG",
+                   help="also draw episodes of the first starts (arena, obstacles, LIDAR,"
+                        " paths) to this PNG")
     p.set_defaults(func=run)
 
 
@@ -106,7 +110,18 @@ def _eval_dubins_reach(args: argparse.Namespace, policy: Any, env_id: str,
     kwargs = dict(env_kwargs)
     if "max_episode_steps" not in _user_kwargs(args):
         kwargs.pop("max_episode_steps", None)  # the study's episodes, whatever training used
-    return evaluate_reach(policy, task, kwargs, eval_seeds(args.episodes, args.seed), env_id)
+    seeds = eval_seeds(args.episodes, args.seed)
+    if args.picture:
+        from flightcombat.dubins.evaluation import fly_reach_episode
+        from flightcombat.dubins.render import save_reach_pictures
+
+        eps = [fly_reach_episode(policy, task, kwargs, s) for s in seeds[:2]]
+        save_reach_pictures(eps, args.picture, f"{env_id}: {policy_label(args)}")
+    return evaluate_reach(policy, task, kwargs, seeds, env_id)
+
+
+def policy_label(args: argparse.Namespace) -> str:
+    return str(args.target)
 
 
 def _user_kwargs(args: argparse.Namespace) -> dict[str, Any]:
@@ -119,8 +134,12 @@ def _eval_dubins_dogfight(args: argparse.Namespace, policy: Any, env_id: str,
 
     kwargs = dict(env_kwargs)
     kwargs.pop("opponent", None)  # the single-agent env's opponent: --opponent decides here
-    return evaluate_dogfight(policy, args.opponent, kwargs, eval_seeds(args.episodes, args.seed),
-                             env_id)
+    seeds = eval_seeds(args.episodes, args.seed)
+    if args.picture:
+        from flightcombat.dubins.evaluation import dogfight_picture
+
+        dogfight_picture(policy, args.opponent, kwargs, seeds, args.picture)
+    return evaluate_dogfight(policy, args.opponent, kwargs, seeds, env_id)
 
 
 #: env id -> evaluator(args, policy, env_id, env_kwargs) returning a report with

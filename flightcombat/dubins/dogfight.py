@@ -36,6 +36,7 @@ from pettingzoo import ParallelEnv
 from flightcombat.dubins.geometry import ObstacleLayout, load_layout, resolve_collisions
 from flightcombat.dubins.vehicle import (
     MAX_SPEED_MPS,
+    WHEELBASE_M,
     VehicleParams,
     VehicleState,
     check_actions,
@@ -49,9 +50,11 @@ AGENTS: tuple[str, str] = ("uav_0", "uav_1")
 #: Gun range. The study gives none; 500 m is ten vehicle lengths, under two seconds of
 #: closure at full speed.
 GUN_RANGE_M = 500.0
-#: Gun cone half-angle around the nose (our choice: wider than the pure-pursuit steering
-#: dead band of 3.6 deg at full speed, so that a pursuer can hold it).
-GUN_CONE_HALF_ANGLE_RAD = math.radians(15.0)
+#: Gun cone half-angle around the nose: the half-angle a 50 m vehicle subtends at the gun
+#: range, atan(25 / 500) = 2.9 deg, i.e. at its range the gun must be on the target's body.
+#: (Our choice. With a first, generous 15 deg no scripted pilot we tried, pure, lead or
+#: slowed pursuit, won more than 2% against pure pursuit: see the README.)
+GUN_CONE_HALF_ANGLE_RAD = math.atan(0.5 * WHEELBASE_M / GUN_RANGE_M)
 #: The target must be this long in the cone, in consecutive steps, to be killed (our choice:
 #: 1 s, so a head-on pass at 600 m/s closure cannot kill).
 GUN_HOLD_STEPS = 10
@@ -305,8 +308,9 @@ _DOC_TABLES = """
     ``0.1 * g_i * fade(range) + 100 * (kill_i - kill_j) - 1 * (wall_i - wall_j)`` with
     ``g_i = 1 - (|AA_i| + |ATA_i|) / pi`` (``g_j = -g_i``, see the module docstring),
     ``fade = exp(-max(range - 500, 0) / 1000)``, ``kill_i`` when ``i`` has held ``j`` within
-    500 m and 15 deg of its nose for 10 consecutive steps (1 s), and ``wall_i`` when ``i``
-    hit a wall in the step (it stops there, as in the reach task).
+    500 m and 2.9 deg of its nose (the angle the 50 m vehicle subtends at 500 m) for 10
+    consecutive steps (1 s), and ``wall_i`` when ``i`` hit a wall in the step (it stops
+    there, as in the reach task).
 
     ## Starting State
     Both at rest, headings uniform, positions uniform in the arena 100 m from the walls and at
@@ -327,7 +331,7 @@ class Dubins2DDogfightEnv(ParallelEnv):
     """ + _DOC_TABLES + """
     ## Arguments
     ``layout`` (default: no obstacles), ``max_episode_steps`` (1000), ``gun_range_m`` (500),
-    ``gun_cone_half_angle_rad`` (15 deg), ``gun_hold_steps`` (10), ``kill_reward`` (100),
+    ``gun_cone_half_angle_rad`` (2.9 deg), ``gun_hold_steps`` (10), ``kill_reward`` (100),
     ``geometry_reward_weight`` (0.1), ``wall_penalty`` (1), ``min_start_separation_m``
     (1000), ``observation`` ("study" or "extended"), ``vehicle``.
 
@@ -426,8 +430,8 @@ class DubinsDogfightEnv(gym.Env):
     """ + _DOC_TABLES + """
     ## Arguments
     ``opponent``: an object with ``act(obs) -> actions`` (batched), or a name:
-    ``"pure_pursuit"`` (default), ``"straight"``, ``"random"``. Every keyword of
-    :class:`Dubins2DDogfightEnv` is accepted.
+    ``"pure_pursuit"`` (default), ``"precise_pursuit"``, ``"straight"``, ``"random"``.
+    Every keyword of :class:`Dubins2DDogfightEnv` is accepted.
 
     ``info``: as the PettingZoo env's ``infos["uav_0"]``, plus ``is_success`` (``uav_0``
     won).
@@ -481,13 +485,15 @@ class DubinsDogfightEnv(gym.Env):
 
 
 def batched_engagements(task: DogfightTask, agent: Callable[[np.ndarray], np.ndarray],
-                        opponent: Opponent, seeds: list[int]) -> dict[str, np.ndarray]:
+                        opponent: Opponent, seeds: list[int],
+                        record: bool = False) -> dict[str, Any]:
     """Fly ``len(seeds)`` engagements at once, ``agent`` as ``uav_0``; one per seed.
 
     Each engagement's start is drawn from its own generator seeded with its seed (the same
     start as ``DubinsDogfightEnv.reset(seed=s)`` gives). Returns per-engagement arrays:
     ``outcome`` (+1 agent won, -1 lost, 0 draw), ``steps``, ``agent_wall_hits``,
-    ``opponent_wall_hits`` and ``return`` (the agent's summed reward).
+    ``opponent_wall_hits`` and ``return`` (the agent's summed reward); with ``record``, also
+    ``paths_m``: per engagement a ``(T + 1, 2, 2)`` array (step, side, x/y) up to its end.
     """
     g = len(seeds)
     world = DogfightWorld(g, task)
@@ -497,16 +503,24 @@ def batched_engagements(task: DogfightTask, agent: Callable[[np.ndarray], np.nda
     steps = np.zeros(g, dtype=int)
     hits = np.zeros((g, 2), dtype=int)
     ret = np.zeros(g)
+    frames = [np.stack([world.state.x_m, world.state.y_m], axis=1).reshape(2, g, 2)] if record \
+        else None
     while live.any():
         obs = world.observations()
         a = np.asarray(agent(obs[:, 0]), dtype=np.float64)
         b = np.asarray(opponent.act(obs[:, 1]), dtype=np.float64)
         r = world.step(np.stack([a, b], axis=1))
+        if frames is not None:
+            frames.append(np.stack([world.state.x_m, world.state.y_m], axis=1).reshape(2, g, 2))
         ret += np.where(live, r[:, 0], 0.0)
         hits += world.wall_hit & live[:, None]
         done = (world.terminated() | world.truncated()) & live
         outcome[done] = world.outcome()[done]
         steps[done] = world.steps[done]
         live &= ~done
-    return {"outcome": outcome, "steps": steps, "agent_wall_hits": hits[:, 0],
-            "opponent_wall_hits": hits[:, 1], "return": ret}
+    out: dict[str, Any] = {"outcome": outcome, "steps": steps, "agent_wall_hits": hits[:, 0],
+                           "opponent_wall_hits": hits[:, 1], "return": ret}
+    if frames is not None:
+        allf = np.stack(frames, axis=0).transpose(2, 0, 1, 3)  # (G, T + 1, side, xy)
+        out["paths_m"] = [allf[i, : steps[i] + 1] for i in range(g)]
+    return out

@@ -48,8 +48,7 @@ DEFAULT_OBSTACLE_LAYOUT: ObstacleLayout = layout_from_dict({
         {"x_min_m": 1500.0, "y_min_m": 1500.0, "x_max_m": 2300.0, "y_max_m": 2300.0},
         {"x_min_m": 700.0, "y_min_m": 2700.0, "x_max_m": 1300.0, "y_max_m": 3300.0},
         {"x_min_m": 2700.0, "y_min_m": 700.0, "x_max_m": 3300.0, "y_max_m": 1300.0},
-        {"x_min_m": 2700.0, "y_min_m": 2700.0, "x_max_m": 2900.0, "y_max_m": 3600.0},
-        {"x_min_m": 2900.0, "y_min_m": 2700.0, "x_max_m": 3600.0, "y_max_m": 2900.0},
+        {"x_min_m": 2700.0, "y_min_m": 2800.0, "x_max_m": 2900.0, "y_max_m": 3600.0},
     ],
 }, where="DEFAULT_OBSTACLE_LAYOUT")
 
@@ -255,8 +254,9 @@ class DubinsObstaclesEnv(DubinsReachEnv):
 
     ## Arguments
     As :class:`DubinsReachEnv`; ``layout`` defaults to :data:`DEFAULT_OBSTACLE_LAYOUT`
-    (``configs/obstacles/four_blocks.toml``: five rectangles, target (3300, 3300) m behind an
-    L-shaped shield). Any layout file can be passed instead, e.g. ``layout="corridor"``.
+    (``configs/obstacles/four_blocks.toml``: three 600-800 m blocks and an 800 m bar, target
+    (3300, 3300) m behind the bar). Any layout file can be passed instead, e.g.
+    ``layout="corridor"``.
     """
 
     def __init__(self, layout: str | ObstacleLayout | None = DEFAULT_OBSTACLE_LAYOUT,

@@ -186,5 +186,29 @@ def fly_reach_episode(policy: Callable[[Mapping[str, np.ndarray]], np.ndarray], 
     return {"layout": env.task.layout, "target_m": tuple(env.world.target_m[0]),
             "target_radius_m": env.task.target_radius_m, "path_m": np.array(path),
             "lidar": lidar, "beam_offsets_rad": w.beam_offsets_rad,
+            "lidar_range_m": env.task.lidar_range_m,
             "hits_m": np.array(hits).reshape(-1, 2), "success": bool(terminated),
             "steps": t, "seed": seed}
+
+
+def dogfight_picture(policy: Callable[[np.ndarray], np.ndarray], opponent: Any,
+                     env_kwargs: Mapping[str, Any] | None, seeds: Sequence[int],
+                     path: Any) -> Any:
+    """Draw the first engagement of ``seeds`` that the agent won (else the first one)."""
+    from flightcombat.dubins.dogfight import _make_task, batched_engagements
+    from flightcombat.dubins.opponents import make_opponent
+    from flightcombat.dubins.render import save_dogfight_picture
+
+    seeds = list(seeds)
+    task = _make_task(**dict(env_kwargs or {}))
+    opp = make_opponent(opponent, task, seed=seeds[0])
+    res = batched_engagements(task, policy, opp, seeds, record=True)
+    won = np.flatnonzero(res["outcome"] == 1)
+    i = int(won[0]) if won.size else 0
+    p = res["paths_m"][i]
+    result = {1: "won", -1: "lost", 0: "drawn"}[int(res["outcome"][i])]
+    name = opponent if isinstance(opponent, str) else type(opponent).__name__
+    return save_dogfight_picture(
+        [p[:, 0], p[:, 1]], task.layout, path, labels=("trained agent (uav_0)", name),
+        title=f"seed {seeds[i]}: {result} after {res['steps'][i] * DT_S:.1f} s",
+        kill_point_m=p[-1, 1] if res["outcome"][i] == 1 else None)

@@ -45,6 +45,30 @@ class PurePursuit:
         return np.stack([np.full_like(steering, self.throttle), steering], axis=1)
 
 
+class PrecisePursuit(PurePursuit):
+    """Pure pursuit at a chosen cruise speed (default 150 m/s) instead of full throttle.
+
+    Slower, the same dead-band steering command turns the nose by less per step (3.6 deg at
+    300 m/s, 1.8 deg at 150 m/s), so the nose settles nearer the target: a scripted baseline
+    for the skill the narrow gun cone rewards.
+    """
+
+    def __init__(self, task: DogfightTask, speed_mps: float = 150.0) -> None:
+        super().__init__(task)
+        self.speed_mps = float(speed_mps)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        out = super().act(obs)
+        obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+        # Own speed (positive: this pilot never reverses) from the velocity fields.
+        speed = np.hypot(obs[:, _VX], obs[:, _VY]) * MAX_SPEED_MPS
+        p = self.params
+        throttle = np.clip((self.speed_mps - speed) / (p.accel_per_throttle_mps2 * p.dt_s),
+                           -1.0, 1.0)
+        out[:, 0] = np.where(np.abs(throttle) < p.throttle_dead_zone, 0.0, throttle)
+        return out
+
+
 class Straight:
     """Full throttle, wheel straight: flies into a wall and pushes against it."""
 
@@ -64,7 +88,7 @@ class RandomPilot:
         return self.rng.uniform(-1.0, 1.0, (n, 2))
 
 
-SCRIPTED = ("pure_pursuit", "straight", "random")
+SCRIPTED = ("pure_pursuit", "precise_pursuit", "straight", "random")
 
 
 def make_opponent(spec: Any, task: DogfightTask, seed: int | None = None) -> Opponent:
@@ -73,6 +97,8 @@ def make_opponent(spec: Any, task: DogfightTask, seed: int | None = None) -> Opp
         return spec
     if spec == "pure_pursuit":
         return PurePursuit(task)
+    if spec == "precise_pursuit":
+        return PrecisePursuit(task)
     if spec == "straight":
         return Straight()
     if spec == "random":

@@ -43,20 +43,26 @@ def draw_arena(ax: Any, layout: ObstacleLayout) -> None:
 
 
 def draw_lidar(ax: Any, x_m: float, y_m: float, heading_rad: float, ranges_m: np.ndarray,
-               beam_offsets_rad: np.ndarray, color: str = "tab:orange") -> None:
-    """The beams of one vehicle as rays ending at the measured range."""
+               beam_offsets_rad: np.ndarray, color: str = "tab:orange",
+               max_range_m: float | None = None) -> None:
+    """The beams of one vehicle as rays ending at the measured range: solid with a dot where
+    a beam returned from a wall or obstacle, faint and dashed where it saw nothing in range."""
     for r, off in zip(np.asarray(ranges_m, dtype=float), beam_offsets_rad, strict=True):
         a = heading_rad + off
-        ax.plot([x_m, x_m + r * np.cos(a)], [y_m, y_m + r * np.sin(a)], color=color, lw=0.8,
-                alpha=0.8)
-        ax.plot(x_m + r * np.cos(a), y_m + r * np.sin(a), ".", color=color, ms=3)
+        end = (x_m + r * np.cos(a), y_m + r * np.sin(a))
+        if max_range_m is not None and r >= max_range_m - 1e-3:
+            ax.plot([x_m, end[0]], [y_m, end[1]], "--", color=color, lw=0.6, alpha=0.35)
+        else:
+            ax.plot([x_m, end[0]], [y_m, end[1]], color=color, lw=0.9, alpha=0.9)
+            ax.plot(*end, ".", color=color, ms=4)
 
 
 def draw_episode(ax: Any, layout: ObstacleLayout, path_m: np.ndarray,
                  target_m: Sequence[float] | None, target_radius_m: float = 100.0,
                  lidar: Sequence[tuple[float, float, float, np.ndarray]] = (),
                  beam_offsets_rad: np.ndarray | None = None, hits_m: np.ndarray | None = None,
-                 label: str = "path", color: str = "tab:blue") -> None:
+                 label: str = "path", color: str = "tab:blue",
+                 lidar_range_m: float | None = None) -> None:
     """One episode: its path (``(T, 2)`` metres), start, end, target, LIDAR snapshots
     (``(x, y, heading, ranges)`` each) and wall-hit points."""
     from matplotlib.patches import Circle
@@ -68,7 +74,7 @@ def draw_episode(ax: Any, layout: ObstacleLayout, path_m: np.ndarray,
         ax.plot(*target_m, "*", color="tab:green", ms=14, label="target")
     for x, y, h, ranges in lidar:
         assert beam_offsets_rad is not None
-        draw_lidar(ax, x, y, h, ranges, beam_offsets_rad)
+        draw_lidar(ax, x, y, h, ranges, beam_offsets_rad, max_range_m=lidar_range_m)
     ax.plot(path_m[:, 0], path_m[:, 1], "-", color=color, lw=1.6, label=label)
     ax.plot(*path_m[0], "o", color=color, ms=7, mfc="white", label="start")
     ax.plot(*path_m[-1], "o", color=color, ms=6)
@@ -104,7 +110,8 @@ def episode_rgb(task: Any, path_m: np.ndarray, state: Any, target_m: np.ndarray,
     draw_arena(ax, task.layout)
     x, y, h = float(state.x_m[0]), float(state.y_m[0]), float(state.heading_rad[0])
     draw_episode(ax, task.layout, path_m, target_m, task.target_radius_m,
-                 lidar=[(x, y, h, ranges_m)], beam_offsets_rad=beam_offsets_rad)
+                 lidar=[(x, y, h, ranges_m)], beam_offsets_rad=beam_offsets_rad,
+                 lidar_range_m=task.lidar_range_m)
     fig.canvas.draw()
     frame = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
     plt.close(fig)
@@ -126,7 +133,7 @@ def save_reach_pictures(episodes: Sequence[Mapping[str, Any]], path: str | Path,
         draw_arena(ax, ep["layout"])
         draw_episode(ax, ep["layout"], ep["path_m"], ep["target_m"], ep["target_radius_m"],
                      lidar=ep["lidar"], beam_offsets_rad=ep["beam_offsets_rad"],
-                     hits_m=ep["hits_m"])
+                     hits_m=ep["hits_m"], lidar_range_m=ep.get("lidar_range_m"))
         outcome = (f"reached in {ep['steps'] * 0.1:.1f} s" if ep["success"]
                    else f"not reached in {ep['steps'] * 0.1:.0f} s")
         ax.set_title(f"seed {ep['seed']}: {outcome}, {len(ep['hits_m'])} wall hits",

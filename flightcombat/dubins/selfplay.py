@@ -151,6 +151,7 @@ class SelfPlayTrainer:
         self.episodes = 0
         self.game_episodes = [0] * cfg.num_games
         self.learning_step = 0
+        self.update_credit = 0.0
         self.next_log = cfg.log_every_steps
         self.next_checkpoint = cfg.checkpoint_every_steps
         self.next_validation = cfg.validation_every_episodes
@@ -210,6 +211,7 @@ class SelfPlayTrainer:
             "counters": {"step": self.step, "episodes": self.episodes,
                          "game_episodes": list(self.game_episodes),
                          "learning_step": self.learning_step, "next_log": self.next_log,
+                         "update_credit": self.update_credit,
                          "next_checkpoint": self.next_checkpoint,
                          "next_validation": self.next_validation,
                          "best_win_rate": self.best_win_rate, "best_return": self.best_return,
@@ -241,6 +243,7 @@ class SelfPlayTrainer:
             self.step, self.episodes = int(c["step"]), int(c["episodes"])
             self.game_episodes = [int(e) for e in c["game_episodes"]]
             self.learning_step = int(c["learning_step"])
+            self.update_credit = float(c["update_credit"])
             self.next_log, self.next_checkpoint = int(c["next_log"]), int(c["next_checkpoint"])
             self.next_validation = int(c["next_validation"])
             self.best_win_rate, self.best_return = (float(c["best_win_rate"]),
@@ -347,7 +350,10 @@ class SelfPlayTrainer:
                 if done.any():
                     self._start_games(np.flatnonzero(done))
                 if not warm and len(self.buffer) >= td3.batch_size:
-                    for _ in range(max(1, round(td3.updates_per_step * g))):
+                    # updates_per_step per agent and engagement step (fractions accumulate)
+                    self.update_credit += td3.updates_per_step * g
+                    while self.update_credit >= 1.0:
+                        self.update_credit -= 1.0
                         for agent in self.agents:
                             self._accumulate(agent.update(self.buffer.sample(td3.batch_size)))
                 bar.update(g)

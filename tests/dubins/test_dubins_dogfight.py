@@ -19,7 +19,12 @@ from flightcombat.dubins.dogfight import (
     batched_engagements,
     geometry,
 )
-from flightcombat.dubins.opponents import PurePursuit, RandomPilot, Straight, make_opponent
+from flightcombat.dubins.opponents import (
+    PrecisePursuit,
+    PurePursuit,
+    Straight,
+    make_opponent,
+)
 from flightcombat.dubins.vehicle import VehicleState
 
 
@@ -126,14 +131,17 @@ def test_pure_pursuit_points_at_the_target():
     assert w.state.y_m[0] > 1300.0  # 360 m flown in 15 steps from rest, nearly all north
 
 
-def test_pure_pursuit_beats_simple_pilots():
+def test_pure_pursuit_is_a_fair_but_beatable_opponent():
     task = DogfightTask()
-    seeds = list(range(100, 140))
-    for pilot in (Straight(), RandomPilot(0)):
-        out = batched_engagements(task, pilot.act, PurePursuit(task), seeds)["outcome"]
-        assert (out == -1).mean() >= 0.6  # the scripted opponent is no pushover
-    mirror = batched_engagements(task, PurePursuit(task).act, PurePursuit(task), seeds)
-    assert (mirror["outcome"] == 0).all()  # symmetric pilots: no side wins
+    seeds = list(range(100, 160))
+    pp = PurePursuit(task)
+    straight = batched_engagements(task, Straight().act, pp, seeds)["outcome"]
+    assert (straight == -1).mean() >= 0.6 and (straight == 1).sum() == 0  # no pushover
+    mirror = batched_engagements(task, PurePursuit(task).act, pp, seeds)["outcome"]
+    assert (mirror == 0).all()  # symmetric pilots: no side wins
+    # Aiming finer than full-speed pursuit can (slower: smaller heading steps) wins often.
+    precise = batched_engagements(task, PrecisePursuit(task).act, pp, seeds)["outcome"]
+    assert (precise == 1).mean() >= 0.3 and (precise == -1).mean() <= 0.05
 
 
 def test_observation_layouts():

@@ -143,3 +143,16 @@ def test_episode_picture(tmp_path):
     png = save_reach_pictures([ep, fly_reach_episode(homing, "reach", seed=10_004)],
                               tmp_path / "ep.png", "test")
     assert png.stat().st_size > 10_000
+
+
+def test_eval_command_pictures(tmp_path, capsys):
+    reach = _tiny_policy(tmp_path / "r.pt", 18, "flightcombat/DubinsObstacles-v0")
+    png = tmp_path / "reach.png"
+    assert main(["eval", str(reach), "--episodes", "2", "--env-kwargs",
+                 '{"max_episode_steps": 60}', "--picture", str(png)]) == 0
+    assert png.stat().st_size > 10_000
+    fight = _tiny_policy(tmp_path / "d.pt", 9, "flightcombat/DubinsDogfight-v0", {})
+    png = tmp_path / "fight.png"
+    assert main(["eval", str(fight), "--episodes", "2", "--env-kwargs",
+                 '{"max_episode_steps": 60}', "--picture", str(png)]) == 0
+    assert png.stat().st_size > 10_000
