@@ -44,8 +44,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="straight,level_turn",
         help="comma-separated opponents for the closed-loop table",
     )
-    p.add_argument("--no-expert-eval", action="store_true",
-                   help="skip the expert's side of the closed-loop table (it does not change)")
+    p.add_argument(
+        "--no-expert-eval",
+        action="store_true",
+        help="skip the expert's side of the closed-loop table (it does not change)",
+    )
     p.add_argument("--hidden", default="256,256", help="hidden layer widths (default 256,256)")
     p.add_argument("--epochs", type=int, default=200, help="most epochs (early stopping)")
     p.add_argument("--seed", type=int, default=0)
@@ -130,12 +133,12 @@ def run(args: argparse.Namespace) -> int:
     tables: dict = {}
     if args.eval_episodes > 0:
         names = [n for n in args.eval_opponents.split(",") if n]
-        total = 2 * len(names) * args.eval_episodes
+        pilots = [("clone", ClonePilot(clone_policy(clone)))]
+        if not args.no_expert_eval:
+            pilots.append(("expert", make_opponent(EXPERT, env_config)))
+        total = len(pilots) * len(names) * args.eval_episodes
         with tqdm(total=total, desc="closed loop", unit="ep", dynamic_ncols=True) as ebar:
-            for who, pilot in (
-                ("clone", ClonePilot(clone_policy(clone))),
-                ("expert", make_opponent(EXPERT, env_config)),
-            ):
+            for who, pilot in pilots:
                 report = evaluate_pilot(
                     pilot,
                     {n: make_opponent(n, env_config) for n in names},

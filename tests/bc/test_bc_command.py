@@ -60,7 +60,7 @@ def test_bc_writes_a_model_and_card_that_fly(demos_file, tmp_path, dagger_rounds
     assert len(card["dataset"]["sha256"]) == 64
     assert card["split"]["val_episodes"] and card["split"]["train_episodes"]
     assert not set(card["split"]["val_episodes"]) & set(card["split"]["train_episodes"])
-    assert set(card["closed_loop"]) == {"clone", "expert"}
+    assert set(card["closed_loop"]) == ({"clone"} if dagger_rounds else {"clone", "expert"})
     assert card["epochs"] >= 1 and np.isfinite(card["val_loss"])
     if dagger_rounds:
         assert card["labels"] > card["dataset"]["transitions"]
