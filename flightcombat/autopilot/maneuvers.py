@@ -7,22 +7,24 @@ profile's ``[autopilot]`` table), protected by ground avoidance and the g limit.
 names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expert's
 (``autopilot``) against each, measured as in the README.
 
-| name            | what it does                                 | when it wins            |
+| name            | what it does                                 | the expert against it   |
 |-----------------|----------------------------------------------|-------------------------|
-| `ap_straight`   | wings level at its start altitude, course    | never on purpose: the   |
-|                 | and speed (PID holds)                        | easiest target          |
-| `ap_level_turn` | a sustained level turn at a fixed g (4 g),   | never on purpose; a     |
-|                 | direction drawn at reset, start speed held   | target that needs lead  |
-| `climb`         | a wings-level 20 deg climb on full burner,   | never on purpose; it    |
-|                 | levelling at 12 km                           | outruns a late chaser   |
-| `break_turn`    | straight and level until an attacker within  | survives the attacks it |
-|                 | 3 km points at it from behind, then a break  | sees in time, and can   |
-|                 | into it and the expert's fight               | reverse on an overshoot |
-| `autopilot`     | the pursuit expert (:class:`PursuitExpert`): | against every pilot     |
-|                 | lead pursuit, hold-fire offset, gun-solution | above; against itself   |
-|                 | tracking, closure on a braking curve, break  | from mirrored starts,   |
-|                 | when threatened, ground avoidance            | evenly (mostly draws)   |
+| `ap_straight`   | wings level at its start altitude, course    | kills it 98 % (never    |
+|                 | and speed (PID holds)                        | fights back)            |
+| `ap_level_turn` | a sustained level turn at a fixed g (4 g),   | kills it 72 % (needs    |
+|                 | direction drawn at reset, start speed held   | lead; never shoots)     |
+| `climb`         | a wings-level 20 deg climb on full burner,   | kills it 60 %; it wins  |
+|                 | levelling at 12 km                           | by outrunning a chaser  |
+| `break_turn`    | straight and level until an attacker within  | 2 % kills, 98 % draws:  |
+|                 | 3 km points at it from behind, then a break  | it survives the attacks |
+|                 | into it and the expert's own fight           | it sees in time         |
+| `autopilot`     | the pursuit expert (:class:`PursuitExpert`): | against itself: draws   |
+|                 | lead pursuit, hold-fire offset, gun-solution | (100 of 100 mirrored    |
+|                 | tracking, closure on a braking curve, break  | fights), neither seat   |
+|                 | when threatened, ground avoidance            | favoured                |
 
+Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
+the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 99 % and 100 %.
 (The env's own scripted ``straight`` and ``level_turn`` pilots, in
 ``flightcombat.jsbsim_env.opponents``, keep those two names.)
 """

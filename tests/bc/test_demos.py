@@ -91,6 +91,8 @@ def test_metadata_describes_the_recording(recorded):
     assert m["opponents"] == ["straight", "level_turn"]
     assert m["expert"] == "recorder" and m["seed"] == 7 and m["noise_sigma"] == 0.1
     assert m["package_version"] and m["jsbsim_version"] and m["numpy_version"]
+    # The env config round-trips: a trainer rebuilds the exact env from the metadata.
+    assert DogfightConfig.from_dict(m["env_config"]) == CONFIG
 
 
 def test_same_seed_same_dataset_without_noise_clean_equals_executed():
