@@ -53,7 +53,7 @@ def test_bc_writes_a_model_and_card_that_fly(demos_file, tmp_path, dagger_rounds
         str(dagger_rounds),
         "--dagger-episodes",
         "1",
-    ]
+    ] + (["--no-expert-eval"] if dagger_rounds else [])
     assert main(argv) == 0
     card = json.loads((tmp_path / "clone.pt.card.json").read_text())
     assert card["kind"] == ("dagger" if dagger_rounds else "bc")
