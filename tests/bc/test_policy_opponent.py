@@ -69,3 +69,18 @@ def test_missing_and_corrupt_files_are_clear_errors(tmp_path):
     bad.write_bytes(b"not a torch file")
     with pytest.raises(ValueError, match="not a readable policy file"):
         PolicyOpponent(bad)
+
+
+def test_the_shipped_bc_opponent_loads_and_flies():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "models" / "bc_opponent.pt"
+    env = gym.make("flightcombat/F16Dogfight-v0", opponent=f"policy:{path}", max_duration_s=5.0)
+    assert isinstance(env.unwrapped.opponent, PolicyOpponent)
+    assert env.unwrapped.opponent.policy.metadata["kind"] == "bc"
+    env.reset(seed=0)
+    for _ in range(20):
+        _, _, terminated, truncated, _ = env.step(np.zeros(5, dtype=np.float32))
+        if terminated or truncated:
+            break
+    assert np.isfinite(env.unwrapped.opponent_observation).all()
