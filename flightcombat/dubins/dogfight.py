@@ -67,9 +67,11 @@ KILL_REWARD = 100.0
 GEOMETRY_REWARD_WEIGHT = 0.1
 #: Beyond the gun range the geometry term fades as ``exp(-(range - GUN_RANGE_M) / this)``.
 GEOMETRY_RANGE_SCALE_M = 1000.0
-#: A wall hit costs the hitter this and pays the other as much (zero-sum). Our choice: the
-#: study's -100 scaled like the other terms (100 in the reach task is 1% of the success).
-WALL_PENALTY = 1.0
+#: A wall hit costs the hitter this and pays the other as much (zero-sum). Default 0: walls
+#: still block (a vehicle stops at them), but a transferred penalty let a self-play agent
+#: farm its wall-blind opponent's hits instead of killing it (measured with 1.0: a mean
+#: return of +278 per engagement against pure pursuit, and no kill).
+WALL_PENALTY = 0.0
 #: Random starts: at least this far apart (and 100 m from the walls), at rest.
 MIN_START_SEPARATION_M = 1000.0
 START_CLEARANCE_M = 100.0
@@ -305,12 +307,12 @@ _DOC_TABLES = """
 
     ## Rewards
     Zero-sum, per step, for agent ``i`` against ``j``:
-    ``0.1 * g_i * fade(range) + 100 * (kill_i - kill_j) - 1 * (wall_i - wall_j)`` with
+    ``0.1 * g_i * fade(range) + 100 * (kill_i - kill_j) - w * (wall_i - wall_j)`` with
     ``g_i = 1 - (|AA_i| + |ATA_i|) / pi`` (``g_j = -g_i``, see the module docstring),
     ``fade = exp(-max(range - 500, 0) / 1000)``, ``kill_i`` when ``i`` has held ``j`` within
     500 m and 2.9 deg of its nose (the angle the 50 m vehicle subtends at 500 m) for 10
     consecutive steps (1 s), and ``wall_i`` when ``i`` hit a wall in the step (it stops
-    there, as in the reach task).
+    there, as in the reach task; ``w = wall_penalty``, default 0: see the constant).
 
     ## Starting State
     Both at rest, headings uniform, positions uniform in the arena 100 m from the walls and at
@@ -332,7 +334,7 @@ class Dubins2DDogfightEnv(ParallelEnv):
     ## Arguments
     ``layout`` (default: no obstacles), ``max_episode_steps`` (1000), ``gun_range_m`` (500),
     ``gun_cone_half_angle_rad`` (2.9 deg), ``gun_hold_steps`` (10), ``kill_reward`` (100),
-    ``geometry_reward_weight`` (0.1), ``wall_penalty`` (1), ``min_start_separation_m``
+    ``geometry_reward_weight`` (0.1), ``wall_penalty`` (0), ``min_start_separation_m``
     (1000), ``observation`` ("study" or "extended"), ``vehicle``.
 
     ``infos[agent]``: ``range_m``, ``ata_rad``, ``aa_rad``, ``wall_hit``, ``killed`` (this

@@ -214,7 +214,8 @@ def beams_are_paired(beam_offsets_rad: np.ndarray) -> bool:
 
 def lidar_ranges_m(x_m: np.ndarray, y_m: np.ndarray, heading_rad: np.ndarray,
                    layout: ObstacleLayout, beam_offsets_rad: np.ndarray,
-                   max_range_m: float = LIDAR_RANGE_M, paired: bool | None = None
+                   max_range_m: float = LIDAR_RANGE_M, paired: bool | None = None,
+                   cos_sin_heading: tuple[np.ndarray, np.ndarray] | None = None
                    ) -> np.ndarray:
     """Range along each beam to the nearest wall or obstacle, capped at ``max_range_m``.
 
@@ -225,7 +226,8 @@ def lidar_ranges_m(x_m: np.ndarray, y_m: np.ndarray, heading_rad: np.ndarray,
     ranges) with the vehicle axis innermost, so that every numpy pass runs over long
     contiguous rows. When the beams come in opposite pairs (an even number, evenly spaced,
     as the default 8), each line through the vehicle is intersected once and serves both
-    beams of its pair.
+    beams of its pair. ``cos_sin_heading`` may pass the heading's cosine and sine if the
+    caller has them already.
     """
     offsets = np.asarray(beam_offsets_rad, dtype=np.float64)
     n_beams = offsets.size
@@ -236,7 +238,10 @@ def lidar_ranges_m(x_m: np.ndarray, y_m: np.ndarray, heading_rad: np.ndarray,
     f32 = np.float32
     # Beam directions (K, N) by rotating the heading's unit vector: two trig calls per
     # vehicle instead of two per beam.
-    ch, sh = np.cos(heading_rad).astype(f32)[None, :], np.sin(heading_rad).astype(f32)[None, :]
+    if cos_sin_heading is None:
+        cos_sin_heading = (np.cos(heading_rad), np.sin(heading_rad))
+    ch = cos_sin_heading[0].astype(f32)[None, :]
+    sh = cos_sin_heading[1].astype(f32)[None, :]
     co, so = np.cos(base).astype(f32)[:, None], np.sin(base).astype(f32)[:, None]
     dx, dy = ch * co - sh * so, sh * co + ch * so
     ix, iy = _safe_inverse(dx), _safe_inverse(dy)

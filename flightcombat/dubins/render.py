@@ -83,6 +83,13 @@ def draw_episode(ax: Any, layout: ObstacleLayout, path_m: np.ndarray,
         ax.plot(hits_m[:, 0], hits_m[:, 1], "x", color="tab:red", ms=8, mew=2, label="wall hit")
 
 
+def _usual_mode(path: str) -> None:
+    """mkstemp makes 0600 files; give the file the mode a plain open() would."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, 0o666 & ~umask)
+
+
 def save_figure(fig: Any, path: str | Path) -> Path:
     """Save atomically (temporary file in the same folder, then rename) and close."""
     import matplotlib.pyplot as plt
@@ -93,6 +100,7 @@ def save_figure(fig: Any, path: str | Path) -> Path:
     os.close(fd)
     try:
         fig.savefig(tmp, bbox_inches="tight")
+        _usual_mode(tmp)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

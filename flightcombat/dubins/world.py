@@ -230,7 +230,7 @@ class ReachWorld:
         self._inv_obs_scale = 1.0 / self.obs_scale
         self._inv_goal_scale = 1.0 / task.goal_scale_m
         self._centre_m = task.centre_m
-        self._dist_m = np.zeros(n)
+        self._dist_cache: np.ndarray | None = None
 
     # ---------------------------------------------------------------- episodes
     def reset_rows(self, rows: Sequence[int] | np.ndarray, rngs: Sequence[np.random.Generator],
@@ -243,6 +243,7 @@ class ReachWorld:
         fresh = VehicleState.zeros(rows.size)
         fresh.x_m[:], fresh.y_m[:], fresh.heading_rad[:] = draws[:, 0], draws[:, 1], draws[:, 2]
         self.state.set_rows(rows, fresh)
+        self._dist_cache = None
         self.target_m[rows] = draws[:, 3:5]
         self.steps[rows] = 0
         self.wall_hit[rows] = False
@@ -273,6 +274,7 @@ class ReachWorld:
             self.state = new
             self.steps += 1
         self.wall_hit = hit
+        self._dist_cache = None
         dist = self.distance_m()
         self.success = dist <= self.task.target_radius_m
         reward = self._reward(dist, self.success, hit)
@@ -293,44 +295,64 @@ class ReachWorld:
 
     # ------------------------------------------------------------ observation
     def distance_m(self) -> np.ndarray:
-        s = self.state
-        return np.hypot(s.x_m - self.target_m[:, 0], s.y_m - self.target_m[:, 1])
+        """Distance to the target (cached until the next step or reset)."""
+        if self._dist_cache is None:
+            s = self.state
+            self._dist_cache = np.hypot(s.x_m - self.target_m[:, 0],
+                                        s.y_m - self.target_m[:, 1])
+        return self._dist_cache
 
     def position_m(self) -> np.ndarray:
         return np.stack([self.state.x_m, self.state.y_m], axis=1)
 
-    def lidar_m(self) -> np.ndarray:
+    def lidar_m(self, cos_sin_heading: tuple[np.ndarray, np.ndarray] | None = None
+                ) -> np.ndarray:
         s = self.state
         return lidar_ranges_m(s.x_m, s.y_m, s.heading_rad, self.task.layout,
                               self.beam_offsets_rad, self.task.lidar_range_m,
-                              paired=self._beams_paired)
+                              paired=self._beams_paired, cos_sin_heading=cos_sin_heading)
 
     def raw_observation(self) -> np.ndarray:
         """The 14 raw fields (metres, m/s, m/s^2, rad), shape ``(N, n_beams + 6)``."""
         s = self.state
         c, sn = np.cos(s.heading_rad), np.sin(s.heading_rad)
         return np.concatenate([
-            self.lidar_m(),
+            self.lidar_m((c, sn)),
             np.stack([s.speed_mps * c, s.speed_mps * sn, s.accel_mps2 * c, s.accel_mps2 * sn,
                       s.steer_rad, s.heading_rad], axis=1),
         ], axis=1)
 
     def observation(self) -> dict[str, np.ndarray]:
-        """Goal-conditioned observation dict, float32, every field scaled (see the env)."""
-        position = (self.position_m() - self._centre_m) * self._inv_goal_scale
-        obs = self.raw_observation() * self._inv_obs_scale
+        """Goal-conditioned observation dict, float32, every field scaled (see the env).
+
+        Filled column by column into one float32 array (no intermediate concatenations).
+        """
+        s, b = self.state, self.task.n_beams
+        c, sn = np.cos(s.heading_rad), np.sin(s.heading_rad)
+        obs = np.empty((self.n, self.task.n_obs), dtype=np.float32)
+        inv = self._inv_obs_scale
+        np.multiply(self.lidar_m((c, sn)), np.float32(inv[0]), out=obs[:, :b])
+        obs[:, b] = s.speed_mps * c * inv[b]
+        obs[:, b + 1] = s.speed_mps * sn * inv[b + 1]
+        obs[:, b + 2] = s.accel_mps2 * c * inv[b + 2]
+        obs[:, b + 3] = s.accel_mps2 * sn * inv[b + 3]
+        obs[:, b + 4] = s.steer_rad * inv[b + 4]
+        obs[:, b + 5] = s.heading_rad * inv[b + 5]
+        achieved = np.empty((self.n, 2), dtype=np.float32)
+        achieved[:, 0] = (s.x_m - self._centre_m[0]) * self._inv_goal_scale
+        achieved[:, 1] = (s.y_m - self._centre_m[1]) * self._inv_goal_scale
         if self.task.position_in_observation:
-            obs = np.concatenate([obs, position], axis=1)
+            obs[:, b + 6:] = achieved
         return {
-            "observation": obs.astype(np.float32),
-            "achieved_goal": position.astype(np.float32),
+            "observation": obs,
+            "achieved_goal": achieved,
             "desired_goal": ((self.target_m - self._centre_m)
                              * self._inv_goal_scale).astype(np.float32),
         }
 
     def info_arrays(self) -> dict[str, np.ndarray]:
         return {
-            "distance_m": self.distance_m(),
+            "distance_m": self.distance_m().copy(),
             "is_success": self.success.copy(),
             "wall_hit": self.wall_hit.copy(),
             "steps": self.steps.copy(),

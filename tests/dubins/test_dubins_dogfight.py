@@ -109,13 +109,16 @@ def test_aspect_limit_blocks_head_on_kills():
     assert not w.terminated()[0]
 
 
-def test_wall_hit_is_zero_sum():
-    w = placed(3990.0, 2000.0, 0.0, 1000.0, 1000.0, 0.0, speed=(300.0, 0.0))
+@pytest.mark.parametrize("penalty", [0.0, 1.0])
+def test_wall_hit_is_zero_sum(penalty):
+    task = DogfightTask(wall_penalty=penalty)
+    w = placed(3990.0, 2000.0, 0.0, 1000.0, 1000.0, 0.0, speed=(300.0, 0.0), task=task)
     r = w.step(np.array([[[1.0, 0.0], [0.0, 0.0]]]))[0]
     assert w.wall_hit[0].tolist() == [True, False]
-    assert r[0] == pytest.approx(-1.0 + 0.1 * (1 - (w.geo["aa_rad"][0, 0]
-                                                    + abs(w.geo["ata_rad"][0, 0])) / math.pi)
-                                 * math.exp(-(w.geo["range_m"][0, 0] - 500.0) / 1000.0))
+    g = w.geo
+    geometry_term = 0.1 * (1 - (g["aa_rad"][0, 0] + abs(g["ata_rad"][0, 0])) / math.pi) \
+        * math.exp(-(g["range_m"][0, 0] - 500.0) / 1000.0)
+    assert r[0] == pytest.approx(-penalty + geometry_term)
     assert r[1] == pytest.approx(-r[0])
 
 
