@@ -219,6 +219,15 @@ class GuidanceConfig:
     recovery_roll_rate_rps: float = 1.5
     #: Below this height above the hard deck (m), aim points under the horizon are raised.
     soft_deck_m: float = 1500.0
+    #: Low-speed protection (chosen; the stall termination is at 60 m/s CAS): below
+    #: ``low_energy_cas_mps`` no aim above the horizon; below ``low_speed_cas_mps`` the
+    #: pull is capped at ``low_speed_load_factor_g``, or at the nose-high cap with the
+    #: nose more than ``low_speed_nose_high_rad`` above the horizon.
+    low_energy_cas_mps: float = 150.0
+    low_speed_cas_mps: float = 110.0
+    low_speed_load_factor_g: float = 1.0
+    low_speed_nose_high_rad: float = 0.5
+    low_speed_nose_high_load_factor_g: float = 0.3
 
     def __post_init__(self) -> None:
         w = "autopilot.guidance"
@@ -237,6 +246,12 @@ class GuidanceConfig:
         check_range(f"{w}.recovery_reaction_s", self.recovery_reaction_s, 0.0, 5.0)
         check_range(f"{w}.recovery_roll_rate_rps", self.recovery_roll_rate_rps, 0.1, 5.0)
         check_range(f"{w}.soft_deck_m", self.soft_deck_m, 0.0, 10000.0)
+        check_range(f"{w}.low_energy_cas_mps", self.low_energy_cas_mps, 0.0, 400.0)
+        check_range(f"{w}.low_speed_cas_mps", self.low_speed_cas_mps, 0.0, 300.0)
+        check_range(f"{w}.low_speed_nose_high_rad", self.low_speed_nose_high_rad, 0.0, 1.6)
+        check_range(f"{w}.low_speed_nose_high_load_factor_g",
+                    self.low_speed_nose_high_load_factor_g, 0.0, 9.0)
+        check_range(f"{w}.low_speed_load_factor_g", self.low_speed_load_factor_g, 0.0, 9.0)
 
 
 @dataclass(frozen=True)
@@ -247,6 +262,10 @@ class PursuitConfig:
     #: pointing at us (its ATA on us below ``threat_ata_deg``) makes the expert break.
     threat_range_m: float = 3000.0
     threat_ata_deg: float = 30.0
+    #: The merge: an opponent at an aspect above ``merge_min_aa_deg`` (coming at us)
+    #: inside ``merge_range_m`` is met nose-on with the gun solution.
+    merge_min_aa_deg: float = 120.0
+    merge_range_m: float = 3000.0
     #: Inside this range (m) and angle off, the expert flies the gun solution.
     gun_mode_range_m: float = 1800.0
     gun_mode_angle_deg: float = 25.0
@@ -307,6 +326,8 @@ class PursuitConfig:
         check_range(f"{w}.mode_hysteresis_deg", self.mode_hysteresis_deg, 0.0, 90.0)
         check_range(f"{w}.threat_range_m", self.threat_range_m, 0.0, 20000.0)
         check_range(f"{w}.threat_ata_deg", self.threat_ata_deg, 0.0, 180.0)
+        check_range(f"{w}.merge_min_aa_deg", self.merge_min_aa_deg, 0.0, 180.0)
+        check_range(f"{w}.merge_range_m", self.merge_range_m, 0.0, 20000.0)
         check_range(f"{w}.gun_mode_range_m", self.gun_mode_range_m, 100.0, 10000.0)
         check_range(f"{w}.gun_mode_angle_deg", self.gun_mode_angle_deg, 1.0, 90.0)
         check_range(f"{w}.tracking_aileron_limit", self.tracking_aileron_limit, 0.05, 1.0)

@@ -40,6 +40,8 @@ Protections (:class:`Protections`), applied after any guidance:
   pull-up from the present dive would lose (rolling wings level, then a recovery-g circle)
   plus a margin, roll the lift vector up and pull, whatever the guidance wants; below the
   soft deck, aim points under the horizon are lifted to it;
+- **low speed**: below ``low_energy_cas_mps`` aim points above the horizon are lowered to
+  it; below ``low_speed_cas_mps`` the pull is capped (unload, let the nose fall);
 - **g limit**: the inner loops clip every load factor (``InnerLoopConfig``).
 """
 
@@ -332,6 +334,30 @@ class Protections:
         cmd.load_factor_g = c.recovery_load_factor_g if state.v_up_mps < 0.0 else max(
             cmd.load_factor_g, 1.0)
         return cmd
+
+    def low_speed(self, state: AircraftState, cmd: SteeringCommand) -> SteeringCommand:
+        """Below ``low_speed_cas_mps`` the pull is capped at ``low_speed_load_factor_g``:
+        the stall termination is at 60 m/s CAS, and a nose-high pull at the merge (the
+        opponent above) bled one expert to it (measured)."""
+        c = self.config
+        if state.calibrated_airspeed_mps < c.low_speed_cas_mps:
+            cap = c.low_speed_load_factor_g
+            if state.pitch_rad > c.low_speed_nose_high_rad:
+                cap = min(cap, c.low_speed_nose_high_load_factor_g)  # let the nose fall
+            cmd.load_factor_g = min(cmd.load_factor_g, cap)
+        return cmd
+
+    def low_energy(self, state: AircraftState, aim: Aim) -> Aim:
+        """Below ``low_energy_cas_mps``, aim points above the horizon are lowered to it:
+        a slow climb after an opponent above ends in a stall (measured: two experts
+        climbed a vertical fight to 12 km and one stalled at 60 m/s CAS)."""
+        c = self.config
+        if state.calibrated_airspeed_mps >= c.low_energy_cas_mps:
+            return aim
+        x, y, z = aim.rel_position_m
+        if z <= 0.0:
+            return aim
+        return Aim((x, y, 0.0), (aim.rel_velocity_mps[0], aim.rel_velocity_mps[1], 0.0))
 
     def soft_deck(self, state: AircraftState, aim: Aim) -> Aim:
         """Below the soft deck, an aim point under the horizon is raised to it."""

@@ -11,20 +11,20 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 |-----------------|----------------------------------------------|-------------------------|
 | `ap_straight`   | wings level at its start altitude, course    | kills it 98 % (never    |
 |                 | and speed (PID holds)                        | fights back)            |
-| `ap_level_turn` | a sustained level turn at a fixed g (4 g),   | kills it 72 % (needs    |
+| `ap_level_turn` | a sustained level turn at a fixed g (4 g),   | kills it 76 % (needs    |
 |                 | direction drawn at reset, start speed held   | lead; never shoots)     |
-| `climb`         | a wings-level 20 deg climb on full burner,   | kills it 60 %; it wins  |
+| `climb`         | a wings-level 20 deg climb on full burner,   | kills it 58 %; it wins  |
 |                 | levelling at 12 km                           | by outrunning a chaser  |
-| `break_turn`    | straight and level until an attacker within  | 2 % kills, 98 % draws:  |
+| `break_turn`    | straight and level until an attacker within  | 5 % kills, 95 % draws:  |
 |                 | 3 km points at it from behind, then a break  | it survives the attacks |
 |                 | into it and the expert's own fight           | it sees in time         |
-| `autopilot`     | the pursuit expert (:class:`PursuitExpert`): | against itself: draws   |
-|                 | lead pursuit, hold-fire offset, gun-solution | (100 of 100 mirrored    |
-|                 | tracking, closure on a braking curve, break  | fights), neither seat   |
-|                 | when threatened, ground avoidance            | favoured                |
+| `autopilot`     | the pursuit expert (:class:`PursuitExpert`): | against itself from     |
+|                 | lead pursuit, hold-fire offset, gun-solution | mirrored starts: each   |
+|                 | tracking, nose-on merges, braking-curve      | seat wins ~1/6, 2/3     |
+|                 | closure, break when threatened, protections  | draws                   |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
-the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 99 % and 100 %.
+the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
 (The env's own scripted ``straight`` and ``level_turn`` pilots, in
 ``flightcombat.jsbsim_env.opponents``, keep those two names.)
 """
@@ -110,10 +110,11 @@ class AutopilotPilot:
         raise NotImplementedError
 
     def protected(self, view: SeatView, cmd: SteeringCommand) -> tuple[SteeringCommand, bool]:
-        """``cmd`` unless the ground is near: then the recovery (and True)."""
+        """``cmd`` unless the ground is near (then the recovery, and True); below the
+        low-speed limit the pull is capped (unload, let the nose fall, regain speed)."""
         if self.protections.needs_recovery(view.own):
             return self.protections.recovery(view.own, self.steering), True
-        return cmd, False
+        return self.protections.low_speed(view.own, cmd), False
 
     # -- plumbing -------------------------------------------------------------------------
     def _build(self, view: SeatView, dt_s: float) -> None:
@@ -241,13 +242,20 @@ class PursuitExpert(AutopilotPilot):
     Each step, in priority order:
 
     1. ground avoidance, if the floor is near (:class:`Protections`);
-    2. defensive break, if the opponent is behind and pointing at us inside its gun range:
-       a max-g turn with the lift vector on the attacker (the nose pointed at it);
-    3. inside gun-mode range and angle: the gun solution, with the LOS rate fed forward;
-    4. otherwise lead pursuit (lag pursuit while closing too fast inside the target's turn);
+    2. break, if the opponent is behind us, inside 3 km and pointing at us: the nose at the
+       attacker at the g limit (its lift vector on it), denying it a gun solution;
+    3. the merge, if the opponent comes at us (aspect above 120 deg) inside 3 km: met
+       nose-on with the gun solution, which takes the head-on shot and refuses the
+       two-circle stalemate that lead-turning the merge gives two equal pilots;
+    4. inside gun-mode range and angle: the gun solution, the LOS rate fed forward;
+    5. in front of the target's wing line and close: lag pursuit (no overshoot);
+    6. otherwise lead pursuit;
 
-    with the throttle holding the overtake that brings it to ``desired_range_m`` behind the
-    target, and full burner whenever the fight is not a tail chase.
+    beyond 700 m the aim is held 3.5 deg under the target (the automatic gun must not
+    spend its rounds at ranges where they do nothing); below the soft deck no aim under the
+    horizon, when slow none above it, and slower still the pull is capped. The throttle
+    flies the closure of a braking curve down to 450 m behind the target, and corner speed
+    in turning fights and merges.
     """
 
     name = "autopilot"
@@ -282,6 +290,12 @@ class PursuitExpert(AutopilotPilot):
             # Break: the nose at the attacker at the g limit (the steering saturates), which
             # puts the lift vector on it, raises its angle off and denies it a gun solution.
             return "break", pure_pursuit(view)
+        if g.aa_rad > p.merge_min_aa_deg * DEG_TO_RAD and g.range_m < p.merge_range_m:
+            # The merge: the opponent coming at us nose-on. Meet it nose-on too (the gun
+            # solution, no hold-fire offset): a lead turn here hands it the first shot,
+            # and two pursuers that each lead-turn the merge fly a two-circle stalemate
+            # (measured: 100 of 100 expert-vs-expert fights drawn before this rule).
+            return "merge", gun_solution(view, 0.0)
         if g.range_m < p.gun_mode_range_m and g.gun_angle_rad < p.gun_mode_angle_deg * DEG_TO_RAD:
             mode, aim = "gun", gun_solution(view, p.gun_prediction_s)
         elif self._lag(g, p):
@@ -304,7 +318,9 @@ class PursuitExpert(AutopilotPilot):
         tas_per_cas = s.airspeed_mps / max(s.calibrated_airspeed_mps, 1.0)
         tas_per_mach = s.airspeed_mps / max(s.mach, 1e-3)
         max_speed = min(p.max_cas_mps * tas_per_cas, p.max_mach * tas_per_mach)
-        if g.gun_angle_rad > p.turning_angle_deg * DEG_TO_RAD and mode != "gun":
+        turning = g.gun_angle_rad > p.turning_angle_deg * DEG_TO_RAD and mode != "gun"
+        if turning or mode == "merge":
+            # Corner speed: a head-on closure is no overtake to brake off.
             return min(p.corner_cas_mps * tas_per_cas, max_speed)
         want = closure_schedule_mps(g.range_m - p.desired_range_m, p)
         speed = s.airspeed_mps + (want - g.closure_mps)
@@ -313,15 +329,15 @@ class PursuitExpert(AutopilotPilot):
     def fly(self, view: SeatView) -> np.ndarray:
         s = view.own
         mode, aim = self.choose_aim(view)
-        aim = self.protections.soft_deck(s, aim)
-        cmd = self.steering.point(s, aim, track=mode == "gun")
+        aim = self.protections.low_energy(s, self.protections.soft_deck(s, aim))
+        cmd = self.steering.point(s, aim, track=mode in ("gun", "merge"))
         cmd, recovering = self.protected(view, cmd)
         if recovering:
             mode = "recover"
         self.mode = mode
         # Gentle rolls while tracking: a fast roll at alpha slews the nose sideways (beta,
         # which the f16's rudder cannot take out) and borrows the tailerons from pitch.
-        limit = self.config.pursuit.tracking_aileron_limit if mode == "gun" else 1.0
+        limit = self.config.pursuit.tracking_aileron_limit if mode in ("gun", "merge") else 1.0
         return self.autopilot.fly(s, cmd.roll_error_rad, cmd.load_factor_g,
                                   speed_mps=self.throttle(view, mode), aileron_limit=limit)
 

@@ -157,3 +157,26 @@ def test_soft_deck_lifts_aim_points_under_the_horizon():
     lifted = prot.soft_deck(low, aim)
     assert lifted.rel_position_m[2] == 0.0
     assert prot.soft_deck(state(up=5000.0), aim) is aim
+
+
+def test_low_speed_caps_the_pull_and_lets_a_high_nose_fall():
+    prot = Protections(GuidanceConfig(), floor_m=300.0, max_load_factor_g=7.0)
+    c = GuidanceConfig()
+    slow = state(speed=90.0)
+    slow_nose_high = state(speed=90.0, pitch_deg=60.0)
+    from flightcombat.autopilot.guidance import SteeringCommand
+
+    assert prot.low_speed(state(), SteeringCommand(0.0, 6.0)).load_factor_g == 6.0
+    assert prot.low_speed(slow, SteeringCommand(0.0, 6.0)).load_factor_g == \
+        c.low_speed_load_factor_g
+    assert prot.low_speed(slow_nose_high, SteeringCommand(0.0, 6.0)).load_factor_g == \
+        c.low_speed_nose_high_load_factor_g
+
+
+def test_low_energy_keeps_the_aim_out_of_the_climb():
+    prot = Protections(GuidanceConfig(), floor_m=300.0, max_load_factor_g=7.0)
+    up = aim_at(0.0, 40.0)
+    assert prot.low_energy(state(speed=130.0), up).rel_position_m[2] == 0.0
+    assert prot.low_energy(state(), up) is up
+    down = aim_at(0.0, -10.0)
+    assert prot.low_energy(state(speed=130.0), down) is down

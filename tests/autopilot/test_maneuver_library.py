@@ -147,6 +147,25 @@ def test_expert_kills_a_4g_turning_target(eng):
     assert result.winner == "blue" and result.reason == "killed", result.summary()
 
 
+def test_expert_meets_a_head_on_opponent_nose_on(eng):
+    # At the merge (the opponent at high aspect inside 3 km) the expert points its gun at
+    # it instead of lead-turning, and the gun fires on the pass.
+    blue, red = PursuitExpert(), StraightPilot()
+    eng.reset(np.random.default_rng(0), starts=(
+        InitialCondition(0, 0, 5000.0, 0.0, 250.0),
+        InitialCondition(150, 2800, 5000.0, math.pi, 250.0)))
+    blue.reset(1)
+    red.reset(2)
+    modes = []
+    for _ in range(50):
+        eng.step(blue.act(None, eng.views[0]), red.act(None, eng.views[1]))
+        modes.append(blue.mode)
+    assert "merge" in modes[:5]
+    gun = eng.fighters[0].gun
+    assert gun.rounds < gun.spec.rounds
+    assert eng.fighters[1].health < 1.0
+
+
 def test_expert_chasing_a_low_target_never_busts_the_hard_deck(eng):
     # The target flies level at 900 m (below the soft deck); the expert dives on it from
     # 3 km. Ground avoidance and the soft deck must keep it above the 300 m hard deck.
