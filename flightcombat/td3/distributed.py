@@ -24,7 +24,7 @@ from typing import Any
 import torch
 
 from flightcombat.td3.config import TD3Config, TrainConfig
-from flightcombat.td3.trainer import POLICY_NAME, TrainResult, _Trainer
+from flightcombat.td3.trainer import TrainResult, _Trainer
 from flightcombat.td3.workers import LocalWorkerPool, RayWorkerPool, Weights, WorkerSpec
 
 BACKENDS = ("local", "ray")
@@ -165,16 +165,7 @@ class _DistributedTrainer(_Trainer):
                         self.updates_since_weights = 0
                         pool.broadcast(self._weights())
                 self.restarts = pool.restarts
-                validated = False
-                if tcfg.validation_every_episodes and self.episodes >= self.next_validation:
-                    while self.next_validation <= self.episodes:
-                        self.next_validation += tcfg.validation_every_episodes
-                    self._validate()
-                    validated = True
-                if self.step >= self.next_log or validated:
-                    while self.next_log <= self.step:
-                        self.next_log += tcfg.log_every_steps
-                    self._log_row(bar, validated)
+                self._validate_and_log(bar)
                 if self.step >= self.next_checkpoint:
                     while self.next_checkpoint <= self.step:
                         self.next_checkpoint += tcfg.checkpoint_every_steps
@@ -182,23 +173,7 @@ class _DistributedTrainer(_Trainer):
         finally:
             bar.close()
             pool.close()
-        if self.last_validation is None and tcfg.validation_every_episodes:
-            self._validate()
-        if self.last_logged_step != self.step:
-            self._log_row(bar, self.last_validation is not None)
-        self.save()
-        self.log.close()
-        policy_path = self._save_policy(self.run_dir / POLICY_NAME)
-        val = self.last_validation
-        return TrainResult(
-            self.run_dir,
-            self.step,
-            self.episodes,
-            self.agent.n_updates,
-            val[0] if val else None,
-            val[1] if val else None,
-            policy_path,
-        )
+        return self._finish(bar)
 
 
 def train_distributed(

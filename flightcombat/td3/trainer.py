@@ -598,16 +598,7 @@ class _Trainer:
                 bar.update(self.n_envs)
 
                 # --- validate, log, checkpoint
-                validated = False
-                if tcfg.validation_every_episodes and self.episodes >= self.next_validation:
-                    while self.next_validation <= self.episodes:
-                        self.next_validation += tcfg.validation_every_episodes
-                    self._validate()
-                    validated = True
-                if self.step >= self.next_log or validated:
-                    while self.next_log <= self.step:
-                        self.next_log += tcfg.log_every_steps
-                    self._log_row(bar, validated)
+                self._validate_and_log(bar)
                 if self.step >= self.next_checkpoint:
                     checkpoint_due = True
                 # One env: wait for the episode's end so that resuming is exact.
@@ -618,14 +609,32 @@ class _Trainer:
                     checkpoint_due = False
         finally:
             bar.close()
-        if self.last_validation is None and tcfg.validation_every_episodes:
+        self.vec.close()
+        return self._finish(bar)
+
+    def _validate_and_log(self, bar: Any) -> None:
+        """Validation every K episodes, and a log row every N steps (or after a validation)."""
+        tcfg = self.tcfg
+        validated = False
+        if tcfg.validation_every_episodes and self.episodes >= self.next_validation:
+            while self.next_validation <= self.episodes:
+                self.next_validation += tcfg.validation_every_episodes
+            self._validate()
+            validated = True
+        if self.step >= self.next_log or validated:
+            while self.next_log <= self.step:
+                self.next_log += tcfg.log_every_steps
+            self._log_row(bar, validated)
+
+    def _finish(self, bar: Any) -> TrainResult:
+        """Last validation and log row, final checkpoint and policy file."""
+        if self.last_validation is None and self.tcfg.validation_every_episodes:
             self._validate()
         if self.last_logged_step != self.step:
             self._log_row(bar, self.last_validation is not None)
         self.save()
         self.log.close()
         policy_path = self._save_policy(self.run_dir / POLICY_NAME)
-        self.vec.close()
         val = self.last_validation
         return TrainResult(
             self.run_dir,
