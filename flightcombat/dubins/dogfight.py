@@ -65,6 +65,11 @@ KILL_REWARD = 100.0
 #: Weight of the per-step geometry term ``w * g_i * f(range)`` (our choice: at most 0.1 a
 #: step, 100 over a whole episode at best, so one kill outweighs a fight of good geometry).
 GEOMETRY_REWARD_WEIGHT = 0.1
+#: Reward per step with the opponent in one's gun cone (within the gun range), zero-sum:
+#: ``w * (in_cone_i - in_cone_j)``. Default 0: the study's reward has no such term. A
+#: training config may switch it on as shaping (configs/dubins_dogfight.toml does, and says
+#: why: the kill needs 10 such steps in a row, and the geometry term hardly tells 1 deg from 5).
+TRACKING_REWARD = 0.0
 #: Beyond the gun range the geometry term fades as ``exp(-(range - GUN_RANGE_M) / this)``.
 GEOMETRY_RANGE_SCALE_M = 1000.0
 #: A wall hit costs the hitter this and pays the other as much (zero-sum). Default 0: walls
@@ -79,7 +84,8 @@ START_CLEARANCE_M = 100.0
 POSITION_SCALE_M = 2000.0
 
 #: Observation layouts: "study" is the study's 9 fields; "extended" adds what the study's
-#: state lacks to see the opponent's tail (its heading and velocity) and the aspect angle.
+#: state lacks: the opponent's heading and velocity (its tail), aspect angle, range, the aim
+#: at gunsight resolution and both gun-hold counters (the kill rule's hidden state).
 OBSERVATIONS = ("study", "extended")
 
 
@@ -104,6 +110,9 @@ def _obs_fields(kind: str) -> list[tuple[str, str, str, float, float]]:
         ("opp_vy", "opponent velocity y / 300", "m/s", -1.0, 1.0),
         ("aa", "aspect angle (0: on its tail) / pi", "rad", 0.0, 1.0),
         ("range", "range / 2000", "m", 0.0, 3.0),
+        ("ata_sight", "signed ATA / gun cone half-angle, clipped to [-1, 1]", "rad", -1.0, 1.0),
+        ("own_hold", "own gun-hold counter / hold steps", "-", 0.0, 1.0),
+        ("opp_hold", "opponent's gun-hold counter / hold steps", "-", 0.0, 1.0),
     ]
 
 
@@ -119,6 +128,7 @@ class DogfightTask:
     gun_max_aspect_rad: float = GUN_MAX_ASPECT_RAD
     kill_reward: float = KILL_REWARD
     geometry_reward_weight: float = GEOMETRY_REWARD_WEIGHT
+    tracking_reward: float = TRACKING_REWARD
     wall_penalty: float = WALL_PENALTY
     min_start_separation_m: float = MIN_START_SEPARATION_M
     observation: str = "study"
@@ -132,7 +142,7 @@ class DogfightTask:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
-        for name in ("kill_reward", "geometry_reward_weight", "wall_penalty",
+        for name in ("kill_reward", "geometry_reward_weight", "tracking_reward", "wall_penalty",
                      "min_start_separation_m"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
@@ -234,7 +244,9 @@ class DogfightWorld:
         self.killed = kills[:, ::-1]
         score = 1.0 - (geo["aa_rad"] + np.abs(geo["ata_rad"])) / np.pi
         fade = np.exp(-np.maximum(geo["range_m"] - t.gun_range_m, 0.0) / GEOMETRY_RANGE_SCALE_M)
+        tracking = in_cone.astype(float)
         reward = (t.geometry_reward_weight * score * fade
+                  + t.tracking_reward * (tracking - tracking[:, ::-1])
                   + t.kill_reward * (kills.astype(float) - self.killed)
                   - t.wall_penalty * (self.wall_hit.astype(float)
                                       - self.wall_hit[:, ::-1]))
@@ -259,8 +271,12 @@ class DogfightWorld:
         cols = [pos_x, pos_y, h / np.pi, vx, vy, pos_x[:, ::-1], pos_y[:, ::-1], steer,
                 geo["ata_rad"] / np.pi]
         if self.task.observation == "extended":
+            t = self.task
+            hold = np.minimum(self.hold, t.gun_hold_steps) / t.gun_hold_steps
             cols += [h[:, ::-1] / np.pi, vx[:, ::-1], vy[:, ::-1], geo["aa_rad"] / np.pi,
-                     geo["range_m"] / POSITION_SCALE_M]
+                     np.minimum(geo["range_m"] / POSITION_SCALE_M, 3.0),
+                     np.clip(geo["ata_rad"] / t.gun_cone_half_angle_rad, -1.0, 1.0),
+                     hold, hold[:, ::-1]]
         return np.stack(cols, axis=-1).astype(np.float32)
 
     def outcome(self) -> np.ndarray:
@@ -283,7 +299,9 @@ _DOC_TABLES = """
 
     ## Observation Space
     Per agent ``Box(n, float32)``, every field scaled. ``observation="study"`` (default) is
-    the study's 9; ``"extended"`` appends fields 9-13:
+    the study's 9; ``"extended"`` appends fields 9-16 (what the study's state lacks: the
+    opponent's heading, so its tail; the aim at gunsight resolution; and the gun-hold
+    counters, without which the kill rule is hidden state):
 
     | index | meaning                                            | unit | range    |
     |-------|----------------------------------------------------|------|----------|
@@ -300,19 +318,25 @@ _DOC_TABLES = """
     | 10    | opponent velocity x / 300 (extended)               | m/s  | [-1, 1]  |
     | 11    | opponent velocity y / 300 (extended)               | m/s  | [-1, 1]  |
     | 12    | aspect angle / pi, 0 on its tail (extended)        | rad  | [0, 1]   |
-    | 13    | range / 2000 (extended)                            | m    | [0, 3]   |
+    | 13    | range / 2000, capped at 3 (extended)               | m    | [0, 3]   |
+    | 14    | signed ATA / 2.9 deg gun cone, clipped (extended)  | rad  | [-1, 1]  |
+    | 15    | own gun-hold counter / 10 (extended)               | -    | [0, 1]   |
+    | 16    | opponent's gun-hold counter / 10 (extended)        | -    | [0, 1]   |
 
     The study lists "steering angle" after the opponent's position without saying whose; we
     read it as the agent's own (the one it controls).
 
     ## Rewards
     Zero-sum, per step, for agent ``i`` against ``j``:
-    ``0.1 * g_i * fade(range) + 100 * (kill_i - kill_j) - w * (wall_i - wall_j)`` with
+    ``0.1 * g_i * fade(range) + c * (cone_i - cone_j) + 100 * (kill_i - kill_j)
+    - w * (wall_i - wall_j)`` with
     ``g_i = 1 - (|AA_i| + |ATA_i|) / pi`` (``g_j = -g_i``, see the module docstring),
-    ``fade = exp(-max(range - 500, 0) / 1000)``, ``kill_i`` when ``i`` has held ``j`` within
-    500 m and 2.9 deg of its nose (the angle the 50 m vehicle subtends at 500 m) for 10
-    consecutive steps (1 s), and ``wall_i`` when ``i`` hit a wall in the step (it stops
-    there, as in the reach task; ``w = wall_penalty``, default 0: see the constant).
+    ``fade = exp(-max(range - 500, 0) / 1000)``, ``cone_i`` when ``j`` is within 500 m and
+    2.9 deg of ``i``'s nose (the angle the 50 m vehicle subtends at 500 m), ``kill_i`` when
+    ``i`` has held ``j`` there for 10 consecutive steps (1 s), and ``wall_i`` when ``i`` hit
+    a wall in the step (it stops there, as in the reach task; ``w = wall_penalty``, default
+    0: see the constant). ``c = tracking_reward``, default 0 (a training-shaping term, not
+    the study's).
 
     ## Starting State
     Both at rest, headings uniform, positions uniform in the arena 100 m from the walls and at
@@ -334,7 +358,8 @@ class Dubins2DDogfightEnv(ParallelEnv):
     ## Arguments
     ``layout`` (default: no obstacles), ``max_episode_steps`` (1000), ``gun_range_m`` (500),
     ``gun_cone_half_angle_rad`` (2.9 deg), ``gun_hold_steps`` (10), ``kill_reward`` (100),
-    ``geometry_reward_weight`` (0.1), ``wall_penalty`` (0), ``min_start_separation_m``
+    ``geometry_reward_weight`` (0.1), ``tracking_reward`` (0), ``wall_penalty`` (0),
+    ``min_start_separation_m``
     (1000), ``observation`` ("study" or "extended"), ``vehicle``.
 
     ``infos[agent]``: ``range_m``, ``ata_rad``, ``aa_rad``, ``wall_hit``, ``killed`` (this

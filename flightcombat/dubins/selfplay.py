@@ -48,6 +48,8 @@ from flightcombat.dubins.opponents import PurePursuit
 RECENT = 100
 #: Seed stream of the validation engagements (training games use streams 0..num_games-1).
 VALIDATION_STREAM = 1_000_000
+#: Seed stream of the demonstration engagements.
+DEMO_STREAM = 2_000_000
 ENV_ID = "flightcombat/DubinsDogfight-v0"
 
 
@@ -71,11 +73,17 @@ class SelfPlayConfig:
     progress: bool = True
     #: Keep the replay buffer in the checkpoint (exact resume; large).
     save_buffer: bool = True
+    #: Optional demonstrations: a scripted pilot (e.g. "precise_pursuit") flies this many
+    #: engagements against pure pursuit before training; its side's transitions become the
+    #: expert set of a DemoSeededReplayBuffer ([td3] demo_share of every batch, [td3] bc
+    #: for a behaviour-cloning term), pure pursuit's side goes into the online buffer.
+    demo_pilot: str = ""
+    demo_engagements: int = 0
 
     def __post_init__(self) -> None:
         ints = {"total_steps": 1, "num_games": 1, "validation_every_episodes": 0,
                 "validation_engagements": 1, "log_every_steps": 1, "checkpoint_every_steps": 1,
-                "seed": 0, "torch_threads": 1}
+                "seed": 0, "torch_threads": 1, "demo_engagements": 0}
         for name, lo in ints.items():
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
@@ -86,6 +94,14 @@ class SelfPlayConfig:
         for name in ("progress", "save_buffer"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"[selfplay] {name} must be true or false")
+        from flightcombat.dubins.opponents import SCRIPTED
+
+        if self.demo_pilot not in ("", *SCRIPTED):
+            raise ValueError(f"[selfplay] demo_pilot must be one of {list(SCRIPTED)} (or empty),"
+                             f" got {self.demo_pilot!r}")
+        if bool(self.demo_pilot) != (self.demo_engagements > 0):
+            raise ValueError("[selfplay] demo_pilot and demo_engagements go together: name a"
+                             " pilot and give demo_engagements >= 1, or neither")
 
     @classmethod
     def from_dict(cls, table: Mapping[str, Any] | None) -> SelfPlayConfig:
@@ -140,9 +156,19 @@ class SelfPlayTrainer:
         low, high = -np.ones(2, np.float32), np.ones(2, np.float32)
         self.agents = [TD3Agent(self.obs_dim, 2, low, high, td3_config, self.device,
                                 seed=cfg.seed + 17 * k) for k in range(2)]
-        self.buffer = ReplayBuffer(td3_config.buffer_size, self.obs_dim, 2, self.device,
-                                   seed=cfg.seed + 1)
         self.pursuit = PurePursuit(task)
+        online = ReplayBuffer(td3_config.buffer_size, self.obs_dim, 2, self.device,
+                              seed=cfg.seed + 1)
+        if cfg.demo_pilot:
+            from flightcombat.td3 import DemoSeededReplayBuffer
+
+            demos = self._collect_demos(online)
+            self.buffer: Any = DemoSeededReplayBuffer(online, demos, td3_config.demo_share)
+        elif td3_config.bc != "none":
+            raise ValueError(f"[td3] bc = {td3_config.bc!r} needs demonstrations: set [selfplay]"
+                             " demo_pilot and demo_engagements")
+        else:
+            self.buffer = online
         self.world = DogfightWorld(cfg.num_games, task)
         self.schedule_rng = np.random.default_rng(cfg.seed + 2)
         self.val_seeds = validation_seeds(cfg.seed, cfg.validation_engagements)
@@ -167,6 +193,38 @@ class SelfPlayTrainer:
         else:
             self._write_config()
         self.log = RunLog(self.run_dir, resume_step=self.step if checkpoint is not None else None)
+
+    def _collect_demos(self, online: Any) -> Any:
+        """Fly the demo pilot (uav_0) against pure pursuit; return its transitions."""
+        from flightcombat.dubins.opponents import make_opponent
+        from flightcombat.td3 import ReplayBuffer
+
+        cfg = self.cfg
+        n = cfg.demo_engagements
+        pilot = make_opponent(cfg.demo_pilot, self.task, seed=cfg.seed + 3)
+        world = DogfightWorld(n, self.task)
+        world.reset_games(np.arange(n), [seeding.np_random(episode_seed(cfg.seed, DEMO_STREAM,
+                                                                         i))[0]
+                                         for i in range(n)])
+        live = np.ones(n, dtype=bool)
+        outcome = np.zeros(n, dtype=int)
+        rows: list[tuple[np.ndarray, ...]] = []
+        while live.any():
+            obs = world.observations()
+            a = np.stack([pilot.act(obs[:, 0]), self.pursuit.act(obs[:, 1])], axis=1)
+            r = world.step(a)
+            term = world.terminated()
+            nxt = world.observations()
+            idx = np.flatnonzero(live)
+            rows.append((obs[idx, 0], a[idx, 0], r[idx, 0], nxt[idx, 0], term[idx]))
+            online.add(obs[idx, 1], a[idx, 1], r[idx, 1], nxt[idx, 1], term[idx])
+            done = live & (term | world.truncated())
+            outcome[done] = world.outcome()[done]
+            live &= ~done
+        cols = [np.concatenate(c) for c in zip(*rows, strict=True)]
+        #: +1 / -1 / 0 per demonstration engagement (the demo pilot's view).
+        self.demo_outcomes = outcome
+        return ReplayBuffer.from_arrays(*cols, device=self.device, seed=cfg.seed + 4)
 
     # ---------------------------------------------------------------- bookkeeping
     def _configs(self) -> dict[str, Any]:

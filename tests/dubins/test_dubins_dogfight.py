@@ -76,16 +76,37 @@ def test_reward_is_zero_sum_and_geometry_score_antisymmetric():
 def test_kill_after_holding_the_gun_cone():
     # uav_0 500 m behind uav_1, both heading east at 300 m/s, full throttle, straight:
     # uav_0 holds uav_1 at 0 deg, 300 m range: killed after 10 steps.
-    w = placed(1000.0, 2000.0, 0.0, 1300.0, 2000.0, 0.0, speed=(300.0, 300.0))
+    w = placed(1000.0, 2000.0, 0.0, 1300.0, 2000.0, 0.0, speed=(300.0, 300.0),
+               task=DogfightTask(observation="extended", tracking_reward=1.0))
     total = np.zeros(2)
     for t in range(10):
         r = w.step(np.tile([1.0, 0.0], (1, 2, 1)))[0]
         total += r
         assert w.terminated()[0] == (t == 9)
+        o = w.observations()[0]  # the extended layout shows both gun-hold counters
+        assert o[0, 15] == pytest.approx((t + 1) / 10) and o[1, 16] == pytest.approx((t + 1) / 10)
+        assert o[0, 14] == pytest.approx(0.0, abs=1e-6) and o[1, 15] == 0.0
     assert w.outcome()[0] == 1 and w.killed[0].tolist() == [False, True]
-    # Last step: the kill (+100) and the best geometry (g = 1 at 300 m: +0.1).
-    assert r[0] == pytest.approx(100.0 + 0.1)
+    # Last step: the kill (+100), tracking (+1: only uav_0 has the other in its cone) and
+    # the best geometry (g = 1 at 300 m: +0.1).
+    assert r[0] == pytest.approx(100.0 + 1.0 + 0.1)
     assert r[1] == pytest.approx(-r[0])
+    # Every step before: tracking and geometry only.
+    assert total[0] == pytest.approx(10 * (1.0 + 0.1) + 100.0)
+
+
+def test_tracking_term_rewards_the_cone_only():
+    # uav_0 aims 2 deg off uav_1 (inside the 2.9 deg cone), then 4 deg off (outside).
+    for off_deg, expected in ((2.0, 1.0), (4.0, 0.0)):
+        w = placed(1000.0, 2000.0, math.radians(off_deg), 1400.0, 2000.0, 0.0,
+                   task=DogfightTask(tracking_reward=1.0))
+        r = w.step(np.zeros((1, 2, 2)))[0]
+        g = w.geo
+        geometry_term = 0.1 * (1 - (g["aa_rad"][0, 0] + abs(g["ata_rad"][0, 0])) / math.pi)
+        assert r[0] == pytest.approx(expected + geometry_term)
+    assert DogfightTask().tracking_reward == 0.0  # the study's reward by default
+    w = placed(1000.0, 2000.0, 0.0, 1400.0, 2000.0, 0.0)
+    assert w.step(np.zeros((1, 2, 2)))[0, 0] == pytest.approx(0.1)
 
 
 def test_head_on_pass_is_no_kill_and_mutual_holds_are_a_draw():
@@ -160,7 +181,7 @@ def test_observation_layouts():
     assert o0[8] == pytest.approx(infos["uav_0"]["ata_rad"] / math.pi, rel=1e-6)
     ext = Dubins2DDogfightEnv(observation="extended")
     o, _ = ext.reset(seed=3)
-    assert o["uav_0"].shape == (14,)
+    assert o["uav_0"].shape == (17,)
     np.testing.assert_allclose(o["uav_0"][:9], o0)
     assert o["uav_0"][9] == pytest.approx(o["uav_1"][2])
 

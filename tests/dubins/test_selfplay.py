@@ -121,3 +121,26 @@ def test_selfplay_refuses_her(tmp_path, capsys):
     p.write_text(CONFIG.format(total=100).replace("[td3]\n", "[td3]\nher = true\n"))
     assert main(["train", "--config", str(p), "--run-dir", str(tmp_path / "r")]) == 2
     assert "her" in capsys.readouterr().err
+
+
+def test_selfplay_with_demonstrations(tmp_path):
+    from flightcombat.dubins.dogfight import DogfightTask
+    from flightcombat.dubins.selfplay import SelfPlayTrainer
+    from flightcombat.td3 import TD3Config
+
+    td3 = TD3Config(hidden_sizes=(16, 16), warmup=20, warmup_unit="steps", buffer_size=5000,
+                    batch_size=16, demo_share=0.25, bc="q_filter")
+    cfg = SelfPlayConfig(total_steps=60, validation_every_episodes=0, log_every_steps=30,
+                         checkpoint_every_steps=1000, progress=False,
+                         demo_pilot="precise_pursuit", demo_engagements=4)
+    t = SelfPlayTrainer(DogfightTask(max_episode_steps=50, observation="extended"), td3, cfg,
+                        tmp_path / "r")
+    assert len(t.buffer.demos) > 0 and len(t.buffer.online) == len(t.buffer.demos)
+    batch = t.buffer.sample(16)
+    assert int(batch.is_demo.sum()) == 4
+    t.run()
+    assert t.agents[0].n_updates == 40
+    with pytest.raises(ValueError, match="needs demonstrations"):
+        SelfPlayTrainer(DogfightTask(), td3, SelfPlayConfig(progress=False), tmp_path / "s")
+    with pytest.raises(ValueError, match="go together"):
+        SelfPlayConfig(demo_pilot="precise_pursuit")
