@@ -14,6 +14,10 @@ TD3 config (see ``configs/pendulum_td3.toml``)::
     [train]                       # flightcombat.td3.TrainConfig
     [workers]                     # optional: flightcombat.td3.distributed.WorkersConfig
                                   # (workers = N acts in N processes; --workers N, --ray)
+
+F-16 dogfight config (``trainer = "f16_td3"``, see ``configs/f16_vs_bc.toml`` and
+``flightcombat.f16_td3``): tables ``[env]``, ``[init]``, ``[demos]``, ``[curriculum]``,
+``[td3]``, ``[train]``.
 """
 
 from __future__ import annotations
@@ -173,10 +177,41 @@ def _run_dubins_selfplay(
     return run_from_config(doc, args, source, run_dir, resume)
 
 
+def _run_f16_td3(
+    doc: dict[str, Any], args: argparse.Namespace, source: Path, run_dir: Path, resume: bool
+) -> int:
+    from flightcombat.f16_td3 import setup_from_doc, train_f16
+
+    if args.workers or args.ray or args.ray_address:
+        raise ValueError("trainer 'f16_td3' runs in one process: drop --workers / --ray")
+    overrides: dict[str, Any] = {}
+    if args.seed is not None:
+        overrides["seed"] = args.seed
+    if args.no_progress:
+        overrides["progress"] = False
+    setup = setup_from_doc(doc, overrides)
+    result = train_f16(setup, run_dir, resume=resume, device=args.device)
+    win = (
+        "n/a"
+        if result.validation_success_rate is None
+        else f"{result.validation_success_rate:.0%}"
+    )
+    print(
+        f"f16_td3: {result.steps} steps, {result.episodes} episodes, {result.updates} updates;"
+        f" last validation win rate {win}; policy {result.policy_path}"
+    )
+    return 0
+
+
 #: trainer name -> (function, top-level keys it reads besides "trainer").
 TRAINERS: dict[str, tuple[Callable[..., int], frozenset[str]]] = {
     "td3": (_run_td3, frozenset({"env_id", "env_kwargs", "td3", "train", "workers"})),
     "dubins_selfplay": (_run_dubins_selfplay, frozenset({"env_kwargs", "td3", "selfplay"})),
+    # F-16 dogfight with init policy, demos and opponent curriculum (flightcombat.f16_td3).
+    "f16_td3": (
+        _run_f16_td3,
+        frozenset({"env", "init", "demos", "curriculum", "td3", "train"}),
+    ),
 }
 
 

@@ -271,13 +271,18 @@ class TD3Agent:
         self._critic_step()
         metrics = {"critic_loss": critic_loss.detach(), "q": q_mean}
 
-        # --- delayed actor and target updates
-        if self.n_updates % cfg.policy_delay == 0:
-            if self._by_hand and cfg.bc == "none":
+        # --- delayed actor and target updates (none during the critic-only warm-up)
+        if self.n_updates >= cfg.actor_warmup_updates and self.n_updates % cfg.policy_delay == 0:
+            bc_weight = cfg.bc_weight_at(self.n_updates)
+            # A q_filter term annealed to 0 is plain TD3: take the cheaper by-hand step.
+            plain = cfg.bc == "none" or (cfg.bc == "q_filter" and bc_weight == 0.0)
+            if self._by_hand and plain:
                 actor_loss = self._actor_loss_and_grads(obs)
                 self._actor_step()
             else:
-                actor_loss = self._autograd_actor_step(obs, actions, batch.is_demo, metrics)
+                actor_loss = self._autograd_actor_step(
+                    obs, actions, batch.is_demo, metrics, bc_weight
+                )
             with torch.no_grad():
                 torch._foreach_lerp_(self._target_params, self._online_params, cfg.tau)
             metrics["actor_loss"] = actor_loss.detach()
@@ -290,20 +295,21 @@ class TD3Agent:
         actions: torch.Tensor,
         is_demo: torch.Tensor | None,
         metrics: dict[str, torch.Tensor],
+        bc_weight: float,
     ) -> torch.Tensor:
         """Actor loss (Q1 of the actor's action, plus the optional BC term) and its step."""
         cfg = self.config
         pi = self.actor.normalised(obs)
         q_pi = self.critic.q1(obs, pi)
-        if cfg.bc == "none":
+        if cfg.bc == "none" or (cfg.bc == "q_filter" and bc_weight == 0.0):
             actor_loss = -q_pi.mean()
         else:
             bc_loss = self._bc_loss(obs, pi, actions, is_demo)
             if cfg.bc == "td3bc":  # Fujimoto & Gu 2021: lambda = alpha / mean|Q|
                 lam = cfg.bc_alpha / q_pi.abs().mean().detach().clamp_min(1e-6)
-                actor_loss = -lam * q_pi.mean() + cfg.bc_weight * bc_loss
+                actor_loss = -lam * q_pi.mean() + bc_weight * bc_loss
             else:  # q_filter: the BC mask already keeps only demos the critic prefers
-                actor_loss = -q_pi.mean() + cfg.bc_weight * bc_loss
+                actor_loss = -q_pi.mean() + bc_weight * bc_loss
             metrics["bc_loss"] = bc_loss.detach()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
@@ -377,6 +383,57 @@ class TD3Agent:
         return (per_row * mask).sum() / mask.sum().clamp_min(1.0)
 
     # ----------------------------------------------------------------------------------------
+    def load_actor(self, policy: Any, source: str = "policy") -> None:
+        """Start the actor (and its target) from a loaded policy file's actor.
+
+        ``policy`` is a :class:`~flightcombat.td3.networks.Policy` (``load_policy``). Its
+        observation normaliser, if any, becomes this agent's: the actor only makes sense on
+        inputs scaled as it learned them. Shapes, action bounds and normalisation must match
+        this agent's config; a mismatch raises ``ValueError`` naming ``source``.
+        """
+        actor = policy.actor
+        mine = self.actor.init_kwargs
+        theirs = actor.init_kwargs
+        problems = []
+        if (int(theirs["obs_dim"]), int(theirs["act_dim"])) != (self.obs_dim, self.act_dim):
+            problems.append(
+                f"it maps {theirs['obs_dim']} observations to {theirs['act_dim']} actions, this"
+                f" env has {self.obs_dim} and {self.act_dim}"
+            )
+        if tuple(theirs["hidden_sizes"]) != tuple(mine["hidden_sizes"]):
+            problems.append(
+                f"hidden_sizes {list(theirs['hidden_sizes'])}, [td3] hidden_sizes is"
+                f" {list(mine['hidden_sizes'])}"
+            )
+        if theirs.get("activation", "relu") != mine["activation"]:
+            problems.append(
+                f"activation {theirs.get('activation')!r}, [td3] activation is"
+                f" {mine['activation']!r}"
+            )
+        if not problems and not (
+            np.allclose(theirs["action_low"], mine["action_low"])
+            and np.allclose(theirs["action_high"], mine["action_high"])
+        ):
+            problems.append("its action bounds differ from the env's")
+        has_stats = policy.normaliser is not None
+        if not problems and has_stats != (self.normaliser is not None):
+            problems.append(
+                "it carries an observation normaliser; set [td3] normalize_obs = true (and"
+                " freeze_obs_normaliser = true to keep its statistics)"
+                if has_stats
+                else "it has no observation normaliser (it reads raw observations); set [td3]"
+                " normalize_obs = false"
+            )
+        if problems:
+            raise ValueError(f"{source}: cannot initialise the actor: " + "; ".join(problems))
+        state = {k: v.to(self.device) for k, v in actor.state_dict().items()}
+        self.actor.load_state_dict(state)
+        self.actor_target.load_state_dict(state)
+        if has_stats:
+            assert self.normaliser is not None
+            self.normaliser.load_state_dict(policy.normaliser.stats())
+            self._norm_cache = None
+
     _MODULES = ("actor", "critic", "actor_target", "critic_target")
 
     def state_dict(self) -> dict[str, Any]:

@@ -187,6 +187,9 @@ class TD3Config(_Validated):
     buffer_size: int = field(default=1_000_000, metadata=_rng(1))
     #: Running mean/std normalisation of observations (off in TD3; common with HER).
     normalize_obs: bool = False
+    #: Keep the normaliser's statistics fixed (no running updates): with an actor initialised
+    #: from a policy file (e.g. a behavioural clone), its inputs stay scaled as it learned them.
+    freeze_obs_normaliser: bool = False
     #: Hindsight Experience Replay for goal-dict envs; k relabels per real transition.
     her: bool = False
     her_strategy: str = field(default="future", metadata=_choices("future", "final", "episode"))
@@ -200,10 +203,22 @@ class TD3Config(_Validated):
     bc: str = field(default="none", metadata=_choices("none", "td3bc", "q_filter"))
     bc_alpha: float = field(default=2.5, metadata=_rng(0, lo_open=True))
     bc_weight: float = field(default=1.0, metadata=_rng(0))
+    #: Anneal the BC term away: its weight falls linearly from ``bc_weight`` to 0 over this
+    #: many updates (counted in critic updates, the agent's ``n_updates``; 0 keeps it fixed).
+    bc_anneal_updates: int = field(default=0, metadata=_rng(0))
+    #: Critic-only updates before the first actor update, so that a pretrained actor is not
+    #: dragged about by an untrained critic's gradients (0: the actor learns from the start).
+    actor_warmup_updates: int = field(default=0, metadata=_rng(0))
 
     def _check_relations(self) -> None:
         if self.target_noise > 0 and self.target_noise_clip == 0:
             raise ValueError("[td3] target_noise_clip must be > 0 when target_noise > 0")
+
+    def bc_weight_at(self, n_updates: int) -> float:
+        """The weight of the BC term after ``n_updates`` critic updates (fixed or annealed)."""
+        if self.bc_anneal_updates == 0:
+            return self.bc_weight
+        return self.bc_weight * max(0.0, 1.0 - n_updates / self.bc_anneal_updates)
 
     def exploration_std(self, steps_after_warmup: int) -> float:
         """The exploration noise after ``steps_after_warmup`` learning steps (fixed or linear)."""

@@ -141,7 +141,7 @@ class _DistributedTrainer(_Trainer):
                         chunk.next_obs[:n],
                         chunk.terminated[:n],
                     )
-                    if self.agent.normaliser is not None:
+                    if self.agent.normaliser is not None and not cfg.freeze_obs_normaliser:
                         self.agent.normaliser.update(chunk.obs[:n])
                     self.step += n
                     if not warm:

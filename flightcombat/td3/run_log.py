@@ -31,6 +31,10 @@ COLUMNS: tuple[str, ...] = (
     "validation_reward",
     "validation_success_rate",
     "exploration_noise",
+    "bc_weight",
+    # Filled by a training hook such as the opponent curriculum.
+    "curriculum_stage",
+    "opponent_pool_size",
 )
 
 

@@ -25,7 +25,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -60,6 +60,35 @@ BEST_POLICY_NAME = "policy_best.pt"
 RESUMABLE_CHANGES = frozenset({"total_steps", "progress"})
 
 EnvSpec = str | Callable[..., gym.Env] | gym.Env | gym.vector.VectorEnv
+
+
+class TrainingHook(Protocol):
+    """Something that reconfigures the envs as training goes, e.g. an opponent curriculum.
+
+    The trainer stays env-agnostic: it calls :meth:`attach` once the envs exist (and after a
+    resume has restored the hook's state), :meth:`after_validation` after every validation
+    round, puts :meth:`state_dict` into each checkpoint and :meth:`log_fields` into each log
+    row. A change of the envs takes effect at each env's next reset; the trainer re-resets
+    envs whose episode has not started yet, so a resumed run sees the same episodes.
+    """
+
+    def attach(self, envs: gym.vector.VectorEnv, eval_env: gym.Env | None) -> None: ...
+
+    def after_validation(
+        self,
+        mean_return: float,
+        success_rate: float | None,
+        save_policy: Callable[[Path], Path],
+        step: int,
+    ) -> bool:
+        """React to a validation round; True if the envs were changed."""
+        ...
+
+    def log_fields(self) -> dict[str, float]: ...
+
+    def state_dict(self) -> dict[str, Any]: ...
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None: ...
 
 
 def default_torch_threads() -> int:
@@ -246,8 +275,15 @@ class _Trainer:
         eval_env: gym.Env | None,
         demos: ReplayBuffer | None,
         env_name: str | None,
+        init_policy: Any = None,
+        policy_metadata: Mapping[str, Any] | None = None,
+        hook: TrainingHook | None = None,
+        extra_config: Mapping[str, Any] | None = None,
     ) -> None:
         self.cfg, self.tcfg = config, train_config
+        self.policy_metadata = dict(policy_metadata or {})
+        self.hook = hook
+        self.extra_config = dict(extra_config or {})
         self.run_dir = Path(run_dir)
         self.ckpt_path = self.run_dir / CHECKPOINT_NAME
         self.device = torch.device(device)
@@ -292,6 +328,8 @@ class _Trainer:
             self.device,
             seed=seed,
         )
+        if init_policy is not None and not resume:  # a resumed run has its actor already
+            self._init_actor(init_policy)
         self.buffer = self._make_buffer(demos, seed)
 
         # Counters (all in the checkpoint).
@@ -314,9 +352,28 @@ class _Trainer:
             self._restore(checkpoint)
         else:
             self._write_config()
+        if self.hook is not None:
+            self.hook.attach(self.vec, self.eval_env)
+        self._envs_changed = False
         self.log = RunLog(self.run_dir, resume_step=self.step if checkpoint is not None else None)
 
     # --- construction helpers
+    def _init_actor(self, init_policy: Any) -> None:
+        from flightcombat.td3.networks import Policy, PolicyFileError, load_policy
+
+        if isinstance(init_policy, str | os.PathLike):
+            source = str(init_policy)
+            policy = load_policy(init_policy, self.device)
+        elif isinstance(init_policy, Policy):
+            source = "the init policy"
+            policy = init_policy
+        else:
+            raise TypeError(f"init_policy must be a policy file or a Policy, got {init_policy!r}")
+        try:
+            self.agent.load_actor(policy, source)
+        except ValueError as exc:
+            raise PolicyFileError(str(exc)) from exc
+
     def _make_buffer(self, demos: ReplayBuffer | None, seed: int) -> Any:
         cfg, sp = self.cfg, self.spaces
         if cfg.her:
@@ -364,11 +421,14 @@ class _Trainer:
         return online
 
     def _configs(self) -> dict[str, Any]:
-        return {
+        out = {
             "env": self.env_name if isinstance(self.env_name, str) else None,
             "td3": self.cfg.to_dict(),
             "train": self.tcfg.to_dict(),
         }
+        if self.extra_config:
+            out["extra"] = self.extra_config
+        return out
 
     def _write_config(self) -> None:
         tmp = self.run_dir / f".{CONFIG_NAME}.tmp"
@@ -378,10 +438,18 @@ class _Trainer:
     def _check_same_config(self, checkpoint: Mapping[str, Any]) -> None:
         saved = checkpoint.get("config", {})
         diffs = []
-        for section, cfg in (("td3", self.cfg), ("train", self.tcfg)):
-            mine, theirs = cfg.to_dict(), dict(saved.get(section, {}))
+        sections: list[tuple[str, dict[str, Any], dict[str, Any]]] = [
+            (name, cfg.to_dict(), type(cfg)().to_dict())
+            for name, cfg in (("td3", self.cfg), ("train", self.tcfg))
+        ]
+        sections.append(("extra", self.extra_config, {}))
+        for section, mine, defaults in sections:
+            theirs = dict(saved.get(section, {}))
             for key in sorted(set(mine) | set(theirs)):
                 if section == "train" and key in RESUMABLE_CHANGES:
+                    continue
+                # A key added since the checkpoint was written, at its default, is no change.
+                if key not in theirs and key in defaults and mine.get(key) == defaults[key]:
                     continue
                 if mine.get(key) != theirs.get(key):
                     diffs.append(
@@ -416,6 +484,7 @@ class _Trainer:
             "spaces": {"obs_dim": self.spaces.obs_dim, "act_dim": self.spaces.act_dim},
             "agent": self.agent.state_dict(),
             "buffer": self.buffer.state_dict() if self.tcfg.save_buffer else None,
+            "hook": self.hook.state_dict() if self.hook is not None else None,
             "counters": {
                 "step": self.step,
                 "episodes": self.episodes,
@@ -458,6 +527,10 @@ class _Trainer:
             restore(path, "agent", self.agent, ck["agent"])
             if ck.get("buffer") is not None:
                 restore(path, "replay buffer", self.buffer, ck["buffer"])
+            if self.hook is not None:
+                if ck.get("hook") is None:
+                    raise CheckpointError(f"{path}: checkpoint has no curriculum/hook state")
+                restore(path, "training hook (curriculum)", self.hook, ck["hook"])
             c = ck["counters"]
             self.step, self.episodes = int(c["step"]), int(c["episodes"])
             if len(c["env_episodes"]) != self.n_envs:
@@ -543,6 +616,7 @@ class _Trainer:
         self.interval_start = (time.perf_counter(), self.interval_start[1])
         obs = self._reset_envs(None)
         ep_return = np.zeros(self.n_envs)
+        ep_steps = np.zeros(self.n_envs, dtype=np.int64)  # steps into each env's episode
         bar = tqdm(
             total=tcfg.total_steps,
             initial=self.step,
@@ -570,12 +644,13 @@ class _Trainer:
                     self.buffer.add(
                         flat, actions, rewards, self.spaces.flatten(real_next), terminated
                     )
-                if self.agent.normaliser is not None:
+                if self.agent.normaliser is not None and not cfg.freeze_obs_normaliser:
                     self.agent.normaliser.update(flat)
                 self.step += self.n_envs
                 if not warm:
                     self.learning_step += self.n_envs
                 ep_return += rewards
+                ep_steps += 1
                 for i in np.flatnonzero(done):
                     self.episodes += 1
                     self.env_episodes[i] += 1
@@ -584,6 +659,7 @@ class _Trainer:
                     if s is not None:
                         self.recent_success.append(s)
                     ep_return[i] = 0.0
+                    ep_steps[i] = 0
                 if done.any() and self.autoreset == gym.vector.AutoresetMode.DISABLED:
                     next_obs = self._reset_envs(done)
                 obs = next_obs
@@ -599,6 +675,15 @@ class _Trainer:
 
                 # --- validate, log, checkpoint
                 self._validate_and_log(bar)
+                if self._envs_changed:
+                    # The hook changed the envs (e.g. the opponent): episodes that have not
+                    # begun restart under the change, as they would on a resume from here.
+                    self._envs_changed = False
+                    fresh = ep_steps == 0
+                    if fresh.any():
+                        if self.autoreset == gym.vector.AutoresetMode.SAME_STEP:
+                            raise ValueError("a training hook needs a vector env without autoreset")
+                        obs = self._reset_envs(fresh)
                 if self.step >= self.next_checkpoint:
                     checkpoint_due = True
                 # One env: wait for the episode's end so that resuming is exact.
@@ -675,9 +760,14 @@ class _Trainer:
         if self.last_validation[0] > self.best_validation:
             self.best_validation = self.last_validation[0]
             self._save_policy(self.run_dir / BEST_POLICY_NAME)
+        if self.hook is not None:
+            val_return, val_success = self.last_validation
+            if self.hook.after_validation(val_return, val_success, self._save_policy, self.step):
+                self._envs_changed = True
 
     def _save_policy(self, path: Path) -> Path:
         meta: dict[str, Any] = {
+            **self.policy_metadata,
             "env": self.env_name if isinstance(self.env_name, str) else None,
             "step": self.step,
             "td3": self.cfg.to_dict(),
@@ -713,6 +803,10 @@ class _Trainer:
             if validated and self.last_validation
             else None,
             "exploration_noise": self.cfg.exploration_std(self.learning_step),
+            "bc_weight": self.cfg.bc_weight_at(self.agent.n_updates)
+            if self.cfg.bc != "none"
+            else None,
+            **(self.hook.log_fields() if self.hook is not None else {}),
         }
         self.log.write(row)
         self.last_logged_step = self.step
@@ -740,6 +834,10 @@ def train(
     eval_env: gym.Env | None = None,
     demos: ReplayBuffer | None = None,
     env_name: str | None = None,
+    init_policy: Any = None,
+    policy_metadata: Mapping[str, Any] | None = None,
+    hook: TrainingHook | None = None,
+    extra_config: Mapping[str, Any] | None = None,
 ) -> TrainResult:
     """Train TD3 on ``env`` and write the run to ``run_dir``.
 
@@ -756,6 +854,15 @@ def train(
         eval_env: a single env for validation (default: one more env from the factory).
         demos: expert transitions (flat obs); turns on the demo-seeded buffer with
             ``config.demo_share`` and allows ``config.bc``.
+        init_policy: a policy file (or loaded ``Policy``) whose actor, and observation
+            normaliser, start the actor (ignored on resume); a mismatch with the env or the
+            config raises ``PolicyFileError`` saying what differs.
+        policy_metadata: extra metadata written into every policy file of the run (e.g. the
+            observation preset an env-side loader checks).
+        hook: a :class:`TrainingHook` (e.g. an opponent curriculum) that may change the envs
+            after each validation; its state goes into the checkpoints.
+        extra_config: further settings of the run (JSON-friendly), kept in ``config.json``
+            and the checkpoint, and required to match on resume.
 
     Returns a :class:`TrainResult`.
     """
@@ -770,5 +877,9 @@ def train(
         eval_env,
         demos,
         env_name,
+        init_policy,
+        policy_metadata,
+        hook,
+        extra_config,
     )
     return trainer.run()

@@ -1,0 +1,234 @@
+"""``trainer = "f16_td3"``: TD3 in ``flightcombat/F16Dogfight-v0`` with an opponent curriculum.
+
+The room above the env, the clone and the learner: it builds the envs (each wrapped in
+:class:`~flightcombat.curriculum.OpponentPool`), checks a policy that initialises the actor
+and demonstrations that seed the replay against the env's observation preset, and hands
+everything to the generic :func:`flightcombat.td3.train` with the curriculum as its hook.
+
+Config (see ``configs/f16_vs_bc.toml``)::
+
+    trainer = "f16_td3"
+    [env]          # flightcombat.jsbsim_env.engagement.DogfightConfig (observation preset, ...)
+    [init]         # policy = "models/bc_opponent.pt": the actor starts as this policy
+    [demos]        # path = "demos.npz" (flightcombat demos): expert transitions in every batch
+    [curriculum]   # flightcombat.curriculum.CurriculumConfig (stages, advance_win_rate, ...)
+    [td3]          # flightcombat.td3.TD3Config (bc, bc_weight, bc_anneal_updates, ...)
+    [train]        # flightcombat.td3.TrainConfig
+
+The observation preset is whatever ``[env] observation`` says; the init policy and the
+demonstrations must have been made with the same preset and fields, or training refuses to
+start with a one-line error naming the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flightcombat.config import ConfigError, from_dict
+from flightcombat.curriculum import CurriculumConfig, OpponentCurriculum, OpponentPool
+from flightcombat.jsbsim_env.engagement import DogfightConfig
+from flightcombat.jsbsim_env.observations import get_preset
+
+ENV_ID = "flightcombat/F16Dogfight-v0"
+#: Top-level keys of an ``f16_td3`` config besides ``trainer``.
+TOP_LEVEL_KEYS = frozenset({"env", "init", "demos", "curriculum", "td3", "train"})
+
+
+@dataclass(frozen=True)
+class InitConfig:
+    """``[init]``: where the actor starts. ``policy``: a policy file ("" = random init)."""
+
+    policy: str = ""
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> InitConfig:
+        return from_dict(cls, dict(data), "init")
+
+
+@dataclass(frozen=True)
+class DemosConfig:
+    """``[demos]``: expert transitions mixed into every batch. ``path``: a demos ``.npz``.
+
+    The buffer gets the *executed* actions (what the env flew, noise included), because the
+    recorded rewards and next observations follow from those; a BC term then pulls the actor
+    towards what the expert flew in those states.
+    """
+
+    path: str = ""
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> DemosConfig:
+        return from_dict(cls, dict(data), "demos")
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def env_config_dict(config: DogfightConfig) -> dict[str, Any]:
+    return _jsonable(dataclasses.asdict(config))
+
+
+def policy_metadata(config: DogfightConfig) -> dict[str, Any]:
+    """What every policy file of an F-16 run carries, so ``policy:`` loaders accept it."""
+    from flightcombat.jsbsim_env.observations import observation_metadata
+
+    return {
+        **observation_metadata(config.observation),
+        "kind": "td3",
+        "env_config": env_config_dict(config),
+    }
+
+
+def load_init_policy(path: str | Path, config: DogfightConfig) -> Any:
+    """The policy that starts the actor, checked against the env's observation preset.
+
+    Shapes, hidden sizes and normalisation are checked by the trainer against ``[td3]``.
+    """
+    from flightcombat.jsbsim_env.observations import check_observation_metadata
+    from flightcombat.td3 import PolicyFileError, load_policy
+
+    policy = load_policy(path)
+    try:
+        check_observation_metadata(policy.metadata, config.observation, f"[init] policy {path}")
+    except ValueError as exc:
+        raise PolicyFileError(str(exc)) from exc
+    return policy
+
+
+def load_demo_buffer(path: str | Path, config: DogfightConfig, observation_fields: Any) -> Any:
+    """A replay buffer of the demonstrations' transitions, checked against the env."""
+    from flightcombat.bc.dataset import DatasetError, load_demos
+    from flightcombat.td3 import ReplayBuffer
+
+    ds = load_demos(
+        path, observation_preset=config.observation, observation_fields=list(observation_fields)
+    )
+    env_cfg = ds.metadata.get("env_config") or {}
+    # Rewards are replayed as recorded: a different reward or decision rate would teach the
+    # critic values of another task.
+    mine = env_config_dict(config)
+    for key in ("reward", "decision_rate_hz"):
+        if key in env_cfg and env_cfg[key] != mine[key]:
+            raise DatasetError(
+                f"{path}: recorded with env {key} {env_cfg[key]!r}, this run's is {mine[key]!r};"
+                " re-record the demonstrations with this env config"
+            )
+    return ReplayBuffer.from_arrays(
+        ds.observations,
+        ds.executed_actions,
+        ds.rewards,
+        ds.next_observations,
+        ds.terminated.astype(np.float32),
+        seed=0,
+    )
+
+
+def make_env_factory(config: DogfightConfig, first_opponent: str) -> Callable[[], Any]:
+    def make() -> OpponentPool:
+        import gymnasium as gym
+
+        import flightcombat  # noqa: F401  (registers the envs)
+
+        env = gym.make(ENV_ID, opponent=first_opponent, config=config)
+        return OpponentPool(env, [first_opponent], [1.0])
+
+    return make
+
+
+@dataclass
+class F16Setup:
+    """Everything :func:`flightcombat.td3.train` needs for an F-16 run, built from a config."""
+
+    env_config: DogfightConfig
+    init: InitConfig
+    demos: DemosConfig
+    curriculum: CurriculumConfig
+    td3: Any
+    train: Any
+
+    def extra_config(self) -> dict[str, Any]:
+        return {
+            "env": env_config_dict(self.env_config),
+            "init": dataclasses.asdict(self.init),
+            "demos": dataclasses.asdict(self.demos),
+            "curriculum": self.curriculum.to_dict(),
+        }
+
+
+def _table(doc: Mapping[str, Any], key: str) -> dict[str, Any]:
+    value = doc.get(key, {})
+    if not isinstance(value, dict):
+        raise ConfigError(f"{key} must be a table ([{key}]), got {type(value).__name__}")
+    return dict(value)
+
+
+def setup_from_doc(
+    doc: Mapping[str, Any], train_overrides: Mapping[str, Any] | None = None
+) -> F16Setup:
+    """Parse and validate an ``f16_td3`` config document (unknown keys name themselves)."""
+    from flightcombat.td3 import TD3Config, TrainConfig
+
+    unknown = sorted(set(doc) - TOP_LEVEL_KEYS - {"trainer"})
+    if unknown:
+        raise ConfigError(
+            f"unknown top-level key {unknown[0]!r} for trainer 'f16_td3'; known keys:"
+            f" {', '.join(sorted(TOP_LEVEL_KEYS | {'trainer'}))}"
+        )
+    train_table = {**_table(doc, "train"), **dict(train_overrides or {})}
+    setup = F16Setup(
+        env_config=DogfightConfig.from_dict(_table(doc, "env")),
+        init=InitConfig.from_dict(_table(doc, "init")),
+        demos=DemosConfig.from_dict(_table(doc, "demos")),
+        curriculum=CurriculumConfig.from_dict(_table(doc, "curriculum")),
+        td3=TD3Config.from_dict(_table(doc, "td3")),
+        train=TrainConfig.from_dict(train_table),
+    )
+    if setup.train.validation_every_episodes == 0:
+        raise ConfigError(
+            "[train] validation_every_episodes must be > 0: the curriculum advances on"
+            " validation win rates"
+        )
+    return setup
+
+
+def train_f16(
+    setup: F16Setup, run_dir: str | Path, resume: bool = False, device: str = "cpu"
+) -> Any:
+    """Train; returns the :class:`flightcombat.td3.TrainResult`."""
+    from flightcombat.td3 import train
+
+    run_dir = Path(run_dir)
+    curriculum = OpponentCurriculum(setup.curriculum, setup.env_config, run_dir)
+    init_policy = None
+    if setup.init.policy and not resume:
+        load_init_policy(setup.init.policy, setup.env_config)  # the preset, before anything
+        init_policy = setup.init.policy  # the trainer checks shapes, naming the file
+    demos = None
+    if setup.demos.path:
+        fields = [f.name for f in get_preset(setup.env_config.observation)]
+        demos = load_demo_buffer(setup.demos.path, setup.env_config, fields)
+    return train(
+        make_env_factory(setup.env_config, setup.curriculum.stages[0]),
+        setup.td3,
+        run_dir,
+        resume,
+        train_config=setup.train,
+        device=device,
+        demos=demos,
+        env_name=ENV_ID,
+        init_policy=init_policy,
+        policy_metadata=policy_metadata(setup.env_config),
+        hook=curriculum,
+        extra_config=setup.extra_config(),
+    )
