@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flightcombat.config import check_range, from_dict
-from flightcombat.jsbsim_env.actions import action_to_controls, validate_action
+from flightcombat.jsbsim_env.actions import action_to_controls, throttle_action, validate_action
 from flightcombat.jsbsim_env.geodesy import EnuFrame
 from flightcombat.jsbsim_env.geometry import pair_geometry
 from flightcombat.jsbsim_env.gun import Gun, GunShot
@@ -144,6 +144,7 @@ class Engagement:
         self.views: tuple[SeatView, SeatView] | None = None
         self.outcome = StepOutcome()
         self.rewards = (0.0, 0.0)
+        self.last_actions: tuple[tuple[float, ...], tuple[float, ...]] = ((0.0,) * 5,) * 2
 
     # ------------------------------------------------------------------------------------
     def reset(
@@ -169,6 +170,10 @@ class Engagement:
         self.step_count = 0
         self.outcome = StepOutcome()
         self.rewards = (0.0, 0.0)
+        # What "the last action" means before the first one: the trimmed neutral controls.
+        self.last_actions = tuple(  # type: ignore[assignment]
+            (throttle_action(f.sim.trim_throttle_cmd), -1.0, 0.0, 0.0, 0.0)
+            for f in self.fighters)
         self._update_views()
         for terms, view in zip(self.reward_terms, self.views, strict=True):
             for t in terms:
@@ -180,6 +185,7 @@ class Engagement:
             raise RuntimeError("the engagement is over: call reset() before step()")
         a_blue = validate_action(blue_action, "blue action")
         a_red = validate_action(red_action, "red action")
+        self.last_actions = (a_blue, a_red)
         blue, red = self.fighters
         blue.sim.set_controls(*action_to_controls(a_blue))
         red.sim.set_controls(*action_to_controls(a_red))
@@ -251,6 +257,7 @@ class Engagement:
                 blue.sim.trim_throttle_cmd,
                 blue.shot.fired,
                 blue.hit,
+                self.last_actions[0],
             ),
             SeatView(
                 sr,
@@ -267,6 +274,7 @@ class Engagement:
                 red.sim.trim_throttle_cmd,
                 red.shot.fired,
                 red.hit,
+                self.last_actions[1],
             ),
         )
 

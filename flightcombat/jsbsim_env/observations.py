@@ -8,6 +8,8 @@ Presets:
 
 - ``egocentric`` (default): the target in own body axes, the classic AA/ATA geometry and
   own flight state. Invariant to where the fight is in the arena and to its heading.
+- ``extended``: ``egocentric`` plus body rates, sideslip, gun angle and the last action
+  flown (what a memoryless clone of the autopilot needs; see :data:`EXTENDED`).
 - ``paper``: the study's 3D state: own and opponent Euler angles, horizontal and vertical
   speeds, ammunition, and both positions in the arena frame.
 
@@ -218,7 +220,37 @@ PAPER: tuple[Field, ...] = (
     ),
 )
 
-PRESETS: dict[str, tuple[Field, ...]] = {"egocentric": EGOCENTRIC, "paper": PAPER}
+#: Body rates: the F-16 rolls at up to ~5 rad/s; clipped far beyond any controlled flight.
+MAX_BODY_RATE_RPS = 10.0
+BODY_RATE_SCALE_RPS = math.pi
+#: Sideslip: the same +-0.5 rad scale as alpha.
+SIDESLIP_SCALE_RAD = ALPHA_SCALE_RAD
+
+
+def _last_action(index: int) -> Callable[[SeatView], float]:
+    return lambda v: v.own_last_action[index]
+
+
+#: ``egocentric`` plus what the autopilot's inner loops act on and a memoryless policy cannot
+#: infer from one frame: body rates (the roll loop is a roll-rate command), sideslip (the
+#: rudder loop), the gun angle (nose, not velocity, against the LOS: where the gun points)
+#: and the action flown last step (a proxy for the PID integrators and the stick position).
+EXTENDED: tuple[Field, ...] = EGOCENTRIC + (
+    Field("roll_rate", "rad/s", -MAX_BODY_RATE_RPS, MAX_BODY_RATE_RPS, BODY_RATE_SCALE_RPS,
+          lambda v: v.own.roll_rate_rps),
+    Field("pitch_rate", "rad/s", -MAX_BODY_RATE_RPS, MAX_BODY_RATE_RPS, BODY_RATE_SCALE_RPS,
+          lambda v: v.own.pitch_rate_rps),
+    Field("yaw_rate", "rad/s", -MAX_BODY_RATE_RPS, MAX_BODY_RATE_RPS, BODY_RATE_SCALE_RPS,
+          lambda v: v.own.yaw_rate_rps),
+    Field("sideslip", "rad", -math.pi, math.pi, SIDESLIP_SCALE_RAD, lambda v: v.own.beta_rad),
+    Field("gun_angle", "rad", 0.0, math.pi, ANGLE_SCALE_RAD, lambda v: v.geometry.gun_angle_rad),
+) + tuple(
+    Field(f"last_{name}", "-", -1.0, 1.0, 1.0, _last_action(i))
+    for i, name in enumerate(("throttle", "speedbrake", "elevator", "rudder", "aileron"))
+)
+
+PRESETS: dict[str, tuple[Field, ...]] = {
+    "egocentric": EGOCENTRIC, "extended": EXTENDED, "paper": PAPER}
 
 
 def get_preset(name: str) -> tuple[Field, ...]:

@@ -34,3 +34,6 @@ class SeatView:
     #: True on the step this seat's gun fired / was hit.
     own_fired: bool = False
     own_hit: bool = False
+    #: The (validated, clipped) action this seat flew in the step that led here; at reset the
+    #: neutral trimmed action (trim throttle, stick and pedals centred, brake shut).
+    own_last_action: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
