@@ -9,11 +9,23 @@ The evaluation is chosen by env family (:data:`EVALUATORS`, keyed by env id):
 * Dubins reach / obstacles: success rate, mean time to target, wall hits, mean return, in
   the env's own 1000-step episodes (a ``max_episode_steps`` the run trained with is dropped
   unless ``--env-kwargs`` sets it);
-* Dubins dogfight: win / loss / draw rates against ``--opponent`` (default pure pursuit).
+* Dubins dogfight: win / loss / draw rates against ``--opponent`` (default pure pursuit);
+* F-16 dogfight: per opponent of ``--opponents`` a table of wins, losses, draws and crashes
+  with 95% Wilson intervals and the mean time to kill
+  (:func:`flightcombat.jsbsim_env.evaluation.evaluate_pilot`), from start geometries cycling
+  offensive, neutral, defensive, head-on, in the standard 180 s engagements (a shorter
+  ``max_duration_s`` the run trained with is dropped unless ``--env-kwargs`` sets it);
+  ``--record DIR`` writes a rerun ``.rrd`` and a Tacview ``.acmi`` of the first engagement
+  against each opponent.
 
-Another family (the F-16 dogfight) plugs in by adding its env id and a function to
-:data:`EVALUATORS`. Starts are seeds ``10000 + 1000 * --seed + i`` for ``i < --episodes``,
-held out from training, so every evaluation of every policy sees the same starts.
+``--policy MODEL`` is the same as the positional TARGET (a run dir or a policy file). Another
+family plugs in by adding its env id and a function to :data:`EVALUATORS`. Starts are seeds
+``10000 + 1000 * --seed + i`` for ``i < --episodes``, held out from training, so every
+evaluation of every policy sees the same starts.
+
+    flightcombat eval --policy runs/f16_vs_bc/policy.pt \
+        --opponents straight,level_turn,autopilot,policy:models/bc_opponent.pt \
+        --episodes 100 --json eval.json --record replays/
 """
 
 from __future__ import annotations
@@ -29,13 +41,24 @@ from typing import Any
 #: Policy files looked for in a run dir, in order.
 RUN_DIR_POLICIES = ("policy_best.pt", "policy.pt")
 RUN_CONFIG_NAME = "config.toml"
+F16_ENV_ID = "flightcombat/F16Dogfight-v0"
+#: F-16 opponents evaluated when ``--opponents`` is not given.
+DEFAULT_F16_OPPONENTS = "straight,level_turn,autopilot,policy:models/bc_opponent.pt"
+#: The cycle of F-16 start geometries (episode i flies F16_STARTS[i % 4]).
+F16_STARTS = ("offensive", "neutral", "defensive", "head_on")
+#: First seed of the held-out starts (see the module doc).
+EVAL_SEED_BASE = 10000
+EVAL_SEED_BLOCK = 1000
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "eval", help="evaluate a trained policy over a fixed set of seeded starts",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("target", type=Path, metavar="TARGET", help="a run dir or a policy file")
+    p.add_argument("target", type=Path, metavar="TARGET", nargs="?",
+                   help="a run dir or a policy file (or give --policy)")
+    p.add_argument("--policy", type=Path, metavar="MODEL",
+                   help="a policy file or run dir to evaluate (instead of TARGET)")
     p.add_argument("--env", help="env id (default: from the run's config or the policy)")
     p.add_argument("--env-kwargs", help="JSON object of env arguments (overrides the run's)")
     p.add_argument("--episodes", type=int, default=100, help="starts to evaluate (default 100)")
@@ -43,6 +66,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--opponent", default="pure_pursuit",
                    help="dogfight opponent: pure_pursuit (default), precise_pursuit, straight"
                         " or random")
+    p.add_argument("--opponents", metavar="A,B,...",
+                   help="F-16: comma-separated opponent names or policy:PATH (default"
+                        f" {DEFAULT_F16_OPPONENTS})")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="F-16: fly the engagements in N processes (default: the CPUs this"
+                        " process may use, at most 2); the figures do not depend on N")
+    p.add_argument("--record", type=Path, metavar="DIR",
+                   help="F-16: write a replay (.rrd and .acmi) of the first engagement against"
+                        " each opponent into DIR")
     p.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     p.add_argument("--picture", type=Path, metavar="PNG",
                    help="also draw episodes of the first starts (arena, obstacles, LIDAR,"
@@ -61,6 +93,8 @@ def _read_run_config(path: Path) -> tuple[str | None, dict[str, Any]]:
     env_id = doc.get("env_id")
     if doc.get("trainer") == "dubins_selfplay":
         env_id = "flightcombat/DubinsDogfight-v0"
+    if doc.get("trainer") == "f16_td3":  # its [env] table is the DogfightConfig
+        return F16_ENV_ID, dict(doc.get("env", {}))
     kwargs = doc.get("env_kwargs", {})
     if not isinstance(kwargs, dict):
         raise ValueError(f"{path}: env_kwargs must be a table")
@@ -87,9 +121,13 @@ def resolve_target(target: Path, env: str | None, env_kwargs_json: str | None
     policy = load_policy(policy_path)
     meta = policy.metadata
     env_id = env or run_env or meta.get("env")
+    if not env_id and "observation_preset" in meta:  # an F-16 policy (e.g. a clone)
+        env_id = F16_ENV_ID
     if not env_id:
         raise ValueError(f"{policy_path}: cannot tell which env it was trained on; pass --env")
     kwargs = dict(meta.get("env_kwargs") or {})
+    if env_id == F16_ENV_ID:  # the DogfightConfig the policy was trained in
+        kwargs.update(meta.get("env_config") or {})
     kwargs.update(run_kwargs)
     if env_kwargs_json:
         try:
@@ -142,12 +180,155 @@ def _eval_dubins_dogfight(args: argparse.Namespace, policy: Any, env_id: str,
     return evaluate_dogfight(policy, args.opponent, kwargs, seeds, env_id)
 
 
+class F16Report:
+    """The F-16 evaluation: the per-opponent table, its settings and how long it took."""
+
+    def __init__(self, report: Any, starts: tuple[str, ...], seed: int, wall_s: float,
+                 recordings: dict[str, list[str]]) -> None:
+        self.report, self.starts, self.seed = report, starts, seed
+        self.wall_s, self.recordings = wall_s, recordings
+
+    def lines(self) -> list[str]:
+        n = sum(r.episodes for r in self.report.rows)
+        out = self.report.table().splitlines()
+        out.append(f"{n} engagements from seeds {self.seed}.., starts cycling"
+                   f" {', '.join(self.starts)}; {self.wall_s:.1f} s wall-clock")
+        for name, files in self.recordings.items():
+            out.append(f"replay of the first engagement vs {name}: {', '.join(files)}")
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**self.report.to_dict(), "starts": list(self.starts), "seed": self.seed,
+                "wall_s": self.wall_s, "recordings": self.recordings}
+
+
+def _safe_name(name: str) -> str:
+    import re
+
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "opponent"
+
+
+#: Engagements per task handed to a worker process (small enough to keep 2 workers even).
+F16_CHUNK = 5
+
+
+def _f16_chunk(task: tuple[str, str, dict[str, Any], int, int, int]) -> list[Any]:
+    """Episodes [first, stop) of one opponent, numbered as in a single-process evaluation.
+
+    Runs in a worker process: the JSBSim executives are built here (they cannot be pickled).
+    Episode i flies seed ``seed + i`` and start ``F16_STARTS[i % 4]``, exactly as
+    ``evaluate_pilot`` numbers them in one call.
+    """
+    import torch
+
+    from flightcombat.bc.policy_opponent import PolicyOpponent
+    from flightcombat.envs import make_opponent
+    from flightcombat.jsbsim_env.engagement import DogfightConfig
+    from flightcombat.jsbsim_env.evaluation import evaluate_pilot
+
+    torch.set_num_threads(1)
+    policy_path, name, kwargs, seed, first, stop = task
+    config = DogfightConfig.from_dict(kwargs)
+    k = first % len(F16_STARTS)
+    starts = F16_STARTS[k:] + F16_STARTS[:k]
+    part = evaluate_pilot(PolicyOpponent(policy_path, config), {name: make_opponent(name, config)},
+                          stop - first, seed=seed + first, starts=starts, config=config)
+    for r in part.episodes:
+        r.episode += first
+    return part.episodes
+
+
+def _default_jobs() -> int:
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        n = os.cpu_count() or 1
+    return max(1, min(n, 2))
+
+
+def _eval_f16(args: argparse.Namespace, policy: Any, env_id: str,
+              env_kwargs: Mapping[str, Any]) -> F16Report:
+    import time
+
+    from tqdm import tqdm
+
+    from flightcombat.bc.policy_opponent import PolicyOpponent
+    from flightcombat.envs import make_opponent
+    from flightcombat.jsbsim_env.engagement import DogfightConfig
+    from flightcombat.jsbsim_env.evaluation import EvaluationReport, _tabulate
+
+    kwargs = dict(env_kwargs)
+    kwargs.pop("opponent", None)  # --opponents decides here
+    if "max_duration_s" not in _user_kwargs(args):
+        kwargs.pop("max_duration_s", None)  # the standard engagement, whatever training used
+    config = DogfightConfig.from_dict(kwargs)
+    names = [n.strip() for n in (args.opponents or DEFAULT_F16_OPPONENTS).split(",")]
+    names = [n for n in names if n]
+    if not names:
+        raise ValueError("--opponents: name at least one opponent")
+    if len(set(names)) != len(names):
+        raise ValueError(f"--opponents names an opponent twice: {args.opponents}")
+    opponents = {n: make_opponent(n, config) for n in names}
+    pilot = PolicyOpponent(args.policy_path, config)
+    seed = EVAL_SEED_BASE + EVAL_SEED_BLOCK * args.seed
+    jobs = args.jobs if args.jobs is not None else _default_jobs()
+    if jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {jobs}")
+    tasks = [(str(args.policy_path), n, kwargs, seed, k, min(k + F16_CHUNK, args.episodes))
+             for n in names for k in range(0, args.episodes, F16_CHUNK)]
+    bar = tqdm(total=args.episodes * len(names), unit="fight", desc="eval", disable=None)
+    t0 = time.perf_counter()
+    records: list[Any] = []
+    try:
+        if jobs == 1:
+            for task in tasks:
+                records += _f16_chunk(task)
+                bar.update(task[5] - task[4])
+        else:
+            import multiprocessing as mp
+
+            # fork: the workers inherit the imported modules; each builds its own executives.
+            with mp.get_context("fork").Pool(min(jobs, len(tasks))) as pool:
+                for part in pool.imap_unordered(_f16_chunk, tasks):
+                    records += part
+                    bar.update(len(part))
+    finally:
+        bar.close()
+    wall_s = time.perf_counter() - t0
+    order = {n: i for i, n in enumerate(names)}
+    records.sort(key=lambda r: (order[r.opponent], r.episode))
+    report = EvaluationReport(str(args.policy_path), _tabulate(records, names), records)
+    recordings: dict[str, list[str]] = {}
+    if args.record:
+        from flightcombat.replay import record_episode
+
+        args.record.mkdir(parents=True, exist_ok=True)
+        for i, (name, opponent) in enumerate(opponents.items()):
+            stem = args.record / f"{i:02d}_{_safe_name(name)}"
+            rrd, acmi = stem.with_suffix(".rrd"), stem.with_suffix(".acmi")
+            # Flies episode 0 again (same seed and start, deterministic pilots): the replay
+            # is the engagement the table's first row of this opponent counts.
+            result, _ = record_episode(pilot, opponent, config, seed=seed, start=F16_STARTS[0],
+                                       rrd=rrd, acmi=acmi, pilots=(str(args.policy_path), name))
+            first = next(r for r in report.episodes if r.opponent == name and r.episode == 0)
+            if (result.reason, round(result.duration_s, 6)) != (first.reason,
+                                                               round(first.duration_s, 6)):
+                raise RuntimeError(
+                    f"the recorded engagement vs {name} ({result.reason} at"
+                    f" {result.duration_s:.1f} s) differs from the evaluated one"
+                    f" ({first.reason} at {first.duration_s:.1f} s): a pilot is not"
+                    " deterministic under its seed")
+            recordings[name] = [str(rrd), str(acmi)]
+    return F16Report(report, F16_STARTS, seed, wall_s, recordings)
+
+
 #: env id -> evaluator(args, policy, env_id, env_kwargs) returning a report with
 #: ``lines()`` and ``to_dict()``.
 EVALUATORS: dict[str, Callable[..., Any]] = {
     "flightcombat/DubinsReach-v0": _eval_dubins_reach,
     "flightcombat/DubinsObstacles-v0": _eval_dubins_reach,
     "flightcombat/DubinsDogfight-v0": _eval_dubins_dogfight,
+    F16_ENV_ID: _eval_f16,
 }
 
 
@@ -159,7 +340,14 @@ def run(args: argparse.Namespace) -> int:
     # One thread: a batch of at most a few hundred observations through a small MLP gains
     # nothing from more, and on shared cores a second thread made each call ~20x slower.
     torch.set_num_threads(1)
+    if (args.target is None) == (args.policy is None):
+        raise ValueError("give the policy to evaluate as TARGET or as --policy MODEL (one of them)")
+    args.target = args.target or args.policy
     policy_path, env_id, kwargs, policy = resolve_target(args.target, args.env, args.env_kwargs)
+    args.policy_path = policy_path
+    if env_id != F16_ENV_ID and (args.opponents or args.record):
+        raise ValueError(f"--opponents and --record are for the F-16 dogfight; {policy_path}"
+                         f" is for {env_id}")
     evaluator = EVALUATORS.get(env_id)
     if evaluator is None:
         raise ValueError(f"no evaluation for env {env_id!r} yet; known:"
