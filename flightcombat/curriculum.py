@@ -250,6 +250,9 @@ class OpponentCurriculum:
             self.snapshots.append(str(rel))
         self.rounds_since_snapshot = 0
 
+    def validation_id(self) -> str:
+        return self.stage_opponent
+
     def log_fields(self) -> dict[str, float]:
         # Stage len(stages) means "graduated": the last stage plus past selves.
         return {

@@ -32,7 +32,11 @@ Replay buffers (``add(...)`` with a leading env axis, ``sample(batch_size) -> Ba
 Training
     ``train(env, config, run_dir, resume=False, *, train_config, device, env_kwargs,
     eval_env, demos) -> TrainResult``: single or vector envs, flat or goal-dict observations,
-    validation, CSV + TensorBoard logs, progress bar, atomic checkpoints and exact resume.
+    validation, CSV + TensorBoard logs, progress bar, atomic checkpoints and exact resume;
+    ``init_policy`` (a policy file that starts the actor, normaliser included),
+    ``policy_metadata`` (into every policy file), ``hook`` (a ``TrainingHook``, e.g. an
+    opponent curriculum that changes the envs after validations; its state is checkpointed)
+    and ``extra_config`` (more settings that must match on resume).
     ``evaluate(actor_fn, env, episodes, seed, spaces)``. Checkpoint problems raise
     ``CheckpointError`` (a ValueError) naming the file.
 
@@ -60,7 +64,7 @@ from flightcombat.td3.networks import (
     load_policy,
     save_policy,
 )
-from flightcombat.td3.trainer import TrainResult, evaluate, inspect_spaces, train
+from flightcombat.td3.trainer import TrainingHook, TrainResult, evaluate, inspect_spaces, train
 
 __all__ = [
     "GOAL_OBS_KEYS",
@@ -77,6 +81,7 @@ __all__ = [
     "TD3Config",
     "TrainConfig",
     "TrainResult",
+    "TrainingHook",
     "TwinCritic",
     "evaluate",
     "flatten_goal_obs",

@@ -86,6 +86,10 @@ class TrainingHook(Protocol):
 
     def log_fields(self) -> dict[str, float]: ...
 
+    def validation_id(self) -> str:
+        """What validation is measured against now (``policy_best.pt`` is the best per id)."""
+        ...
+
     def state_dict(self) -> dict[str, Any]: ...
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None: ...
@@ -344,6 +348,7 @@ class _Trainer:
         self.recent_returns: deque[float] = deque(maxlen=RECENT_EPISODES)
         self.recent_success: deque[float] = deque(maxlen=RECENT_EPISODES)
         self.best_validation = -float("inf")
+        self.best_validation_id: str | None = None  # the hook's validation_id of that best
         self.last_validation: tuple[float, float | None] | None = None
         self._reset_accumulators()
         self.elapsed_s = 0.0
@@ -495,6 +500,7 @@ class _Trainer:
                 "next_validation": self.next_validation,
                 "update_credit": self.update_credit,
                 "best_validation": self.best_validation,
+                "best_validation_id": self.best_validation_id,
                 "elapsed_s": self.elapsed_s + time.perf_counter() - self._t0,
             },
             "recent": {"returns": list(self.recent_returns), "success": list(self.recent_success)},
@@ -547,6 +553,7 @@ class _Trainer:
                 float(c["update_credit"]),
                 float(c["best_validation"]),
             )
+            self.best_validation_id = c.get("best_validation_id")
             self.elapsed_s = float(c["elapsed_s"])
             self.recent_returns.extend(ck["recent"]["returns"])
             self.recent_success.extend(ck["recent"]["success"])
@@ -757,6 +764,11 @@ class _Trainer:
             self.spaces,
             self.tcfg.success_key,
         )
+        if self.hook is not None:
+            # Returns against another opponent do not compare: the best starts over.
+            vid = self.hook.validation_id()
+            if vid != self.best_validation_id:
+                self.best_validation, self.best_validation_id = -float("inf"), vid
         if self.last_validation[0] > self.best_validation:
             self.best_validation = self.last_validation[0]
             self._save_policy(self.run_dir / BEST_POLICY_NAME)

@@ -194,8 +194,11 @@ def test_training_advances_the_curriculum_logs_it_and_resumes_at_that_stage(tmp_
     train_f16(_setup(push, train={"total_steps": 120}), run, resume=True)
     rows = _rows(run)
     assert all(float(r["curriculum_stage"]) >= 1.0 for r in rows if int(r["step"]) > 60)
-    # Validation after the advance is against straight: not a self-destructing opponent.
-    assert read_checkpoint(run / "checkpoint.pt")["hook"]["history"][-1][1] == 1
+    # Validation after the advance is against straight: not a self-destructing opponent,
+    # and policy_best.pt is the best against straight (returns across stages do not compare).
+    ck = read_checkpoint(run / "checkpoint.pt")
+    assert ck["hook"]["history"][-1][1] == 1
+    assert ck["counters"]["best_validation_id"] == "straight"
 
 
 def test_policies_of_an_f16_run_fly_as_policy_opponents(tmp_path, push):

@@ -141,6 +141,9 @@ class CountingHook:
     def log_fields(self):
         return {"curriculum_stage": float(self.rounds)}
 
+    def validation_id(self):
+        return "same opponent"
+
     def state_dict(self):
         return {"rounds": self.rounds, "returns": list(self.returns)}
 
