@@ -84,9 +84,15 @@ START_CLEARANCE_M = 100.0
 POSITION_SCALE_M = 2000.0
 
 #: Observation layouts: "study" is the study's 9 fields; "extended" adds what the study's
-#: state lacks: the opponent's heading and velocity (its tail), aspect angle, range, the aim
-#: at gunsight resolution and both gun-hold counters (the kill rule's hidden state).
+#: state lacks: the opponent's heading and velocity (its tail), aspect angle, range, both
+#: sides' aim at gunsight resolution, both gun-hold counters (the kill rule's hidden state),
+#: own signed speed and the range rate.
 OBSERVATIONS = ("study", "extended")
+#: The opponent's ATA is shown over twice the gun cone, so that a policy sees the band just
+#: outside the opponent's cone (where a dead-banded pursuer does not correct its aim).
+OPP_SIGHT_CONES = 2.0
+#: Range-rate normalisation: the largest closure, two vehicles head-on at 300 m/s.
+RANGE_RATE_SCALE_MPS = 2.0 * MAX_SPEED_MPS
 
 
 def _obs_fields(kind: str) -> list[tuple[str, str, str, float, float]]:
@@ -113,6 +119,10 @@ def _obs_fields(kind: str) -> list[tuple[str, str, str, float, float]]:
         ("ata_sight", "signed ATA / gun cone half-angle, clipped to [-1, 1]", "rad", -1.0, 1.0),
         ("own_hold", "own gun-hold counter / hold steps", "-", 0.0, 1.0),
         ("opp_hold", "opponent's gun-hold counter / hold steps", "-", 0.0, 1.0),
+        ("opp_ata_sight", "opponent's signed ATA / (2 gun cone half-angles), clipped", "rad",
+         -1.0, 1.0),
+        ("own_speed", "own signed speed / 300 (negative: reversing)", "m/s", -1.0, 1.0),
+        ("range_rate", "rate of change of the range / 600", "m/s", -1.0, 1.0),
     ]
 
 
@@ -273,10 +283,21 @@ class DogfightWorld:
         if self.task.observation == "extended":
             t = self.task
             hold = np.minimum(self.hold, t.gun_hold_steps) / t.gun_hold_steps
+            cone = t.gun_cone_half_angle_rad
+            speed = s.speed_mps.reshape(2, g).T
+            # d(range)/dt = (v_j - v_i) . los_unit, the same for both sides
+            rx = (s.x_m[g:] - s.x_m[:g])
+            ry = (s.y_m[g:] - s.y_m[:g])
+            rng = np.maximum(np.hypot(rx, ry), 1e-9)
+            dvx = (vx[:, 1] - vx[:, 0]) * MAX_SPEED_MPS
+            dvy = (vy[:, 1] - vy[:, 0]) * MAX_SPEED_MPS
+            rate = ((dvx * rx + dvy * ry) / rng / RANGE_RATE_SCALE_MPS)[:, None]
             cols += [h[:, ::-1] / np.pi, vx[:, ::-1], vy[:, ::-1], geo["aa_rad"] / np.pi,
                      np.minimum(geo["range_m"] / POSITION_SCALE_M, 3.0),
-                     np.clip(geo["ata_rad"] / t.gun_cone_half_angle_rad, -1.0, 1.0),
-                     hold, hold[:, ::-1]]
+                     np.clip(geo["ata_rad"] / cone, -1.0, 1.0),
+                     hold, hold[:, ::-1],
+                     np.clip(geo["ata_rad"][:, ::-1] / (OPP_SIGHT_CONES * cone), -1.0, 1.0),
+                     speed / MAX_SPEED_MPS, np.repeat(rate, 2, axis=1)]
         return np.stack(cols, axis=-1).astype(np.float32)
 
     def outcome(self) -> np.ndarray:
@@ -299,9 +320,9 @@ _DOC_TABLES = """
 
     ## Observation Space
     Per agent ``Box(n, float32)``, every field scaled. ``observation="study"`` (default) is
-    the study's 9; ``"extended"`` appends fields 9-16 (what the study's state lacks: the
-    opponent's heading, so its tail; the aim at gunsight resolution; and the gun-hold
-    counters, without which the kill rule is hidden state):
+    the study's 9; ``"extended"`` appends fields 9-19 (what the study's state lacks: the
+    opponent's heading, so its tail; both sides' aim at gunsight resolution; the gun-hold
+    counters, without which the kill rule is hidden state; own signed speed, range rate):
 
     | index | meaning                                            | unit | range    |
     |-------|----------------------------------------------------|------|----------|
@@ -322,6 +343,9 @@ _DOC_TABLES = """
     | 14    | signed ATA / 2.9 deg gun cone, clipped (extended)  | rad  | [-1, 1]  |
     | 15    | own gun-hold counter / 10 (extended)               | -    | [0, 1]   |
     | 16    | opponent's gun-hold counter / 10 (extended)        | -    | [0, 1]   |
+    | 17    | opponent's signed ATA / 5.8 deg, clipped (ext.)    | rad  | [-1, 1]  |
+    | 18    | own signed speed / 300 (extended)                  | m/s  | [-1, 1]  |
+    | 19    | range rate / 600, < 0 closing (extended)           | m/s  | [-1, 1]  |
 
     The study lists "steering angle" after the opponent's position without saying whose; we
     read it as the agent's own (the one it controls).

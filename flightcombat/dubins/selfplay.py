@@ -79,11 +79,20 @@ class SelfPlayConfig:
     #: for a behaviour-cloning term), pure pursuit's side goes into the online buffer.
     demo_pilot: str = ""
     demo_engagements: int = 0
+    #: Std of Gaussian noise added to the demo pilot's actions as flown (clipped to [-1, 1]),
+    #: so that the demonstrations also show its recoveries from states a little off its own
+    #: path (DART, Laskey et al. 2017); the stored action is the one flown.
+    demo_noise: float = 0.0
+    #: Behaviour-cloning updates (MSE to the demonstrated actions, batches of [td3]
+    #: batch_size) of both actors before self-play starts; 0: none.
+    bc_pretrain_updates: int = 0
+    bc_pretrain_lr: float = 1e-3
 
     def __post_init__(self) -> None:
         ints = {"total_steps": 1, "num_games": 1, "validation_every_episodes": 0,
                 "validation_engagements": 1, "log_every_steps": 1, "checkpoint_every_steps": 1,
-                "seed": 0, "torch_threads": 1, "demo_engagements": 0}
+                "seed": 0, "torch_threads": 1, "demo_engagements": 0,
+                "bc_pretrain_updates": 0}
         for name, lo in ints.items():
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
@@ -91,6 +100,13 @@ class SelfPlayConfig:
         s = self.scripted_share
         if isinstance(s, bool) or not isinstance(s, int | float) or not (0.0 <= s <= 1.0):
             raise ValueError(f"[selfplay] scripted_share must be a number in [0, 1], got {s!r}")
+        for name, lo, hi in (("demo_noise", 0.0, 1.0), ("bc_pretrain_lr", 0.0, 1.0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (lo <= v <= hi):
+                raise ValueError(f"[selfplay] {name} must be a number in [{lo}, {hi}], got {v!r}")
+        if self.bc_pretrain_updates and not self.demo_pilot:
+            raise ValueError("[selfplay] bc_pretrain_updates needs demonstrations: set"
+                             " demo_pilot and demo_engagements")
         for name in ("progress", "save_buffer"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"[selfplay] {name} must be true or false")
@@ -188,10 +204,13 @@ class SelfPlayTrainer:
         self.last_validation: tuple[float, float] | None = None
         self.elapsed_s = 0.0
         self._reset_acc()
+        self.pretrain: dict[str, Any] = {}
         if checkpoint is not None:
             self._restore(checkpoint)
         else:
             self._write_config()
+            if cfg.bc_pretrain_updates:
+                self._pretrain_actors(demos)
         self.log = RunLog(self.run_dir, resume_step=self.step if checkpoint is not None else None)
 
     def _collect_demos(self, online: Any) -> Any:
@@ -202,6 +221,7 @@ class SelfPlayTrainer:
         cfg = self.cfg
         n = cfg.demo_engagements
         pilot = make_opponent(cfg.demo_pilot, self.task, seed=cfg.seed + 3)
+        noise_rng = np.random.default_rng(cfg.seed + 5)
         world = DogfightWorld(n, self.task)
         world.reset_games(np.arange(n), [seeding.np_random(episode_seed(cfg.seed, DEMO_STREAM,
                                                                          i))[0]
@@ -212,6 +232,9 @@ class SelfPlayTrainer:
         while live.any():
             obs = world.observations()
             a = np.stack([pilot.act(obs[:, 0]), self.pursuit.act(obs[:, 1])], axis=1)
+            if cfg.demo_noise > 0:
+                a[:, 0] = np.clip(a[:, 0] + noise_rng.normal(0.0, cfg.demo_noise, (n, 2)),
+                                  -1.0, 1.0)
             r = world.step(a)
             term = world.terminated()
             nxt = world.observations()
@@ -225,6 +248,43 @@ class SelfPlayTrainer:
         #: +1 / -1 / 0 per demonstration engagement (the demo pilot's view).
         self.demo_outcomes = outcome
         return ReplayBuffer.from_arrays(*cols, device=self.device, seed=cfg.seed + 4)
+
+    def _pretrain_actors(self, demos: Any) -> None:
+        """Behaviour cloning of agent A's actor on the demonstrations (MSE), copied to B and
+        to both target actors; its figures go to ``pretrain.json`` in the run dir."""
+        cfg, agent = self.cfg, self.agents[0]
+        obs = torch.as_tensor(demos.obs[: len(demos)], dtype=torch.float32, device=self.device)
+        act = torch.as_tensor(demos.actions[: len(demos)], dtype=torch.float32,
+                              device=self.device)
+        gen = torch.Generator(device=self.device).manual_seed(cfg.seed + 6)
+        opt = torch.optim.Adam(agent.actor.parameters(), lr=cfg.bc_pretrain_lr)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.bc_pretrain_updates)
+        t0 = time.perf_counter()
+        loss = torch.zeros(())
+        for _ in range(cfg.bc_pretrain_updates):
+            idx = torch.randint(0, obs.shape[0], (self.td3.batch_size,), generator=gen,
+                                device=self.device)
+            loss = (agent.actor(obs[idx]) - act[idx]).square().mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+        state = agent.actor.state_dict()
+        for a in self.agents:
+            a.actor.load_state_dict(state)
+            a.actor_target.load_state_dict(state)
+        res = batched_engagements(self.task, lambda o: agent.act(o, 0.0), self.pursuit,
+                                  self.val_seeds)
+        self.pretrain = {
+            "updates": cfg.bc_pretrain_updates, "final_mse": float(loss.detach()),
+            "seconds": round(time.perf_counter() - t0, 1), "demo_rows": len(demos),
+            "demo_pilot_win_rate": float(np.mean(self.demo_outcomes == 1)),
+            "validation_win_rate": float(np.mean(res["outcome"] == 1)),
+            "validation_loss_rate": float(np.mean(res["outcome"] == -1)),
+        }
+        tmp = self.run_dir / ".pretrain.json.tmp"
+        tmp.write_text(json.dumps(self.pretrain, indent=2) + "\n")
+        os.replace(tmp, self.run_dir / "pretrain.json")
 
     # ---------------------------------------------------------------- bookkeeping
     def _configs(self) -> dict[str, Any]:

@@ -22,6 +22,7 @@ from flightcombat.dubins.dogfight import (
 from flightcombat.dubins.opponents import (
     PrecisePursuit,
     PurePursuit,
+    Standoff,
     Straight,
     make_opponent,
 )
@@ -35,6 +36,7 @@ def placed(x0, y0, h0, x1, y1, h1, speed=(0.0, 0.0), task=None) -> DogfightWorld
     w.state.y_m[:] = [y0, y1]
     w.state.heading_rad[:] = [h0, h1]
     w.state.speed_mps[:] = speed
+    w.geo = geometry(w.state, 1)  # as after a step: observations read the cached geometry
     return w
 
 
@@ -168,6 +170,21 @@ def test_pure_pursuit_is_a_fair_but_beatable_opponent():
     assert (precise == 1).mean() >= 0.3 and (precise == -1).mean() <= 0.05
 
 
+def test_standoff_pilot_beats_pure_pursuit():
+    task = DogfightTask(observation="extended")
+    seeds = list(range(100, 160))
+    out = batched_engagements(task, Standoff(task).act, PurePursuit(task), seeds)["outcome"]
+    assert (out == 1).mean() >= 0.95, f"standoff won {(out == 1).sum()} of {len(seeds)}"
+    # It also wins from the other seat (as uav_1), flying from uav_1's observation.
+    pp_first = batched_engagements(task, PurePursuit(task).act, make_opponent("standoff", task),
+                                   seeds)["outcome"]
+    assert (pp_first == -1).mean() >= 0.95
+    with pytest.raises(ValueError, match="extended"):
+        Standoff(DogfightTask())
+    with pytest.raises(ValueError, match="20 fields"):
+        Standoff(task).act(np.zeros((1, 17)))
+
+
 def test_observation_layouts():
     env = Dubins2DDogfightEnv()
     obs, infos = env.reset(seed=3)
@@ -181,9 +198,28 @@ def test_observation_layouts():
     assert o0[8] == pytest.approx(infos["uav_0"]["ata_rad"] / math.pi, rel=1e-6)
     ext = Dubins2DDogfightEnv(observation="extended")
     o, _ = ext.reset(seed=3)
-    assert o["uav_0"].shape == (17,)
+    assert o["uav_0"].shape == (20,)
     np.testing.assert_allclose(o["uav_0"][:9], o0)
     assert o["uav_0"][9] == pytest.approx(o["uav_1"][2])
+
+
+def test_extended_fields_opponent_aim_speed_and_range_rate():
+    # uav_0 heads east at 100 m/s; uav_1 400 m east of it heads 4 deg off due west (its nose
+    # 4 deg off uav_0) at 200 m/s.
+    task = DogfightTask(observation="extended")
+    w = placed(1000.0, 2000.0, 0.0, 1400.0, 2000.0, math.pi - math.radians(4.0),
+               speed=(100.0, 200.0), task=task)
+    o = w.observations()[0]
+    cone = task.gun_cone_half_angle_rad
+    # uav_0 sees uav_1's aim error (4 deg, over twice the 2.9 deg cone), uav_1 sees uav_0's (0)
+    assert o[0, 17] == pytest.approx(math.radians(4.0) / (2 * cone), rel=1e-5)
+    assert abs(o[0, 17]) > 0.5 and o[1, 17] == pytest.approx(0.0, abs=1e-6)
+    assert o[0, 18] == pytest.approx(100.0 / 300.0) and o[1, 18] == pytest.approx(200.0 / 300)
+    closing = (100.0 + 200.0 * math.cos(math.radians(4.0))) / 600.0
+    assert o[0, 19] == pytest.approx(-closing, rel=1e-5) and o[1, 19] == o[0, 19]
+    w.state.speed_mps[:] = [-150.0, 0.0]  # reversing: negative own speed, opening range
+    o = w.observations()[0]
+    assert o[0, 18] == pytest.approx(-0.5) and o[0, 19] == pytest.approx(0.25)
 
 
 def test_parallel_api():

@@ -144,3 +144,50 @@ def test_selfplay_with_demonstrations(tmp_path):
         SelfPlayTrainer(DogfightTask(), td3, SelfPlayConfig(progress=False), tmp_path / "s")
     with pytest.raises(ValueError, match="go together"):
         SelfPlayConfig(demo_pilot="precise_pursuit")
+
+
+def test_selfplay_bc_pretraining_and_demo_noise(tmp_path):
+    import json
+
+    import torch
+
+    from flightcombat.dubins.dogfight import DogfightTask
+    from flightcombat.dubins.selfplay import SelfPlayTrainer
+    from flightcombat.td3 import TD3Config
+
+    td3 = TD3Config(hidden_sizes=(16, 16), warmup=20, warmup_unit="steps", buffer_size=5000,
+                    batch_size=32, demo_share=0.25, bc="q_filter")
+    task = DogfightTask(max_episode_steps=60, observation="extended")
+
+    def trainer(name, **kw):
+        cfg = SelfPlayConfig(total_steps=40, validation_every_episodes=0, log_every_steps=20,
+                             checkpoint_every_steps=1000, progress=False,
+                             validation_engagements=4, demo_pilot="standoff",
+                             demo_engagements=4, **kw)
+        return SelfPlayTrainer(task, td3, cfg, tmp_path / name)
+
+    clean, noisy = trainer("clean"), trainer("noisy", demo_noise=0.3)
+    n = len(clean.buffer.demos)
+    assert not np.allclose(clean.buffer.demos.actions[:n], noisy.buffer.demos.actions[:n])
+    t = trainer("bc", bc_pretrain_updates=300, bc_pretrain_lr=3e-3)
+    before = [a.actor.state_dict() for a in trainer("nobc").agents]
+    demos = t.buffer.demos
+    obs = torch.as_tensor(demos.obs[: len(demos)])
+    act = torch.as_tensor(demos.actions[: len(demos)])
+    with torch.no_grad():
+        mse = (t.agents[0].actor(obs) - act).square().mean().item()
+        mse0 = (trainer("nobc2").agents[0].actor(obs) - act).square().mean().item()
+    assert mse < 0.75 * mse0, (mse, mse0)  # the clone fits the demonstrations better
+    for a in t.agents:  # both actors and their targets start from the clone
+        for k, v in t.agents[0].actor.state_dict().items():
+            assert torch.equal(a.actor.state_dict()[k], v)
+            assert torch.equal(a.actor_target.state_dict()[k], v)
+    assert any(not torch.equal(before[0][k], v)
+               for k, v in t.agents[0].actor.state_dict().items())
+    report = json.loads((tmp_path / "bc" / "pretrain.json").read_text())
+    assert report["updates"] == 300 and report["demo_rows"] == len(demos)
+    assert 0.0 <= report["validation_win_rate"] <= 1.0
+    with pytest.raises(ValueError, match="bc_pretrain_updates needs demonstrations"):
+        SelfPlayConfig(bc_pretrain_updates=10)
+    with pytest.raises(ValueError, match="demo_noise"):
+        SelfPlayConfig(demo_pilot="standoff", demo_engagements=1, demo_noise=-0.1)
