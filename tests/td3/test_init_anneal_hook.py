@@ -178,3 +178,31 @@ def test_resume_refuses_a_changed_extra_config(tmp_path):
     with pytest.raises(ValueError, match=r"\[extra\] stages"):
         train("Pendulum-v1", cfg, tmp_path / "r", resume=True, train_config=tcfg,
               extra_config={"stages": ["b"]})
+
+
+def test_q_filter_annealed_to_zero_updates_like_plain_td3():
+    from flightcombat.td3 import Batch, TD3Agent
+
+    rng = np.random.default_rng(0)
+    b = 32
+    batch = Batch(
+        *(torch.as_tensor(x, dtype=torch.float32) for x in (
+            rng.normal(size=(b, 3)), rng.uniform(-2, 2, (b, 1)), rng.normal(size=b),
+            rng.normal(size=(b, 3)), np.zeros(b))),
+        is_demo=torch.arange(b) < 8,
+    )
+    # Actor steps start at update 2, when the annealed weight is already 0.
+    common = dict(hidden_sizes=(16, 16), actor_warmup_updates=2)
+
+    def agent(**bc):
+        torch.manual_seed(0)  # the same initial weights
+        return TD3Agent(3, 1, -2.0, 2.0, TD3Config(**common, **bc), seed=1)
+
+    agents = [agent(bc="q_filter", bc_weight=5.0, bc_anneal_updates=2), agent()]
+    for agent_ in agents:
+        for _ in range(6):
+            agent_.update(batch)
+    a, p = (dict(x.actor.named_parameters()) for x in agents)
+    for k in a:
+        torch.testing.assert_close(a[k], p[k])
+    assert not torch.equal(a["net.0.weight"], agent().actor.net[0].weight)  # it did learn
