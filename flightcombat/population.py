@@ -99,6 +99,8 @@ class MemberResult:
     validation_reward: float | None
     elo: float | None = None
     table: dict | None = None
+    #: The policy file evaluated (see :func:`member_policy`).
+    policy: str = ""
 
 
 @dataclass
@@ -138,8 +140,18 @@ def _last_validation(run_dir: Path) -> tuple[float | None, float | None]:
     return success, reward
 
 
+def member_policy(run_dir: Path) -> Path:
+    """The policy a member run stands for: ``policy_best.pt`` (the one its validation picked)
+    when there is one, else the final ``policy.pt`` -- the same file ``flightcombat eval
+    RUN_DIR`` evaluates, so the population ranks what a member's own evaluation measures."""
+    from flightcombat.td3.trainer import BEST_POLICY_NAME, POLICY_NAME
+
+    best = run_dir / BEST_POLICY_NAME
+    return best if best.is_file() else run_dir / POLICY_NAME
+
+
 def train_member(doc: Mapping[str, Any], run_dir: Path, resume: bool, progress: bool) -> Path:
-    """Train one member (an ordinary TD3 run); returns its policy path."""
+    """Train one member (an ordinary TD3 run); returns the policy it stands for."""
     from flightcombat.td3 import TD3Config, TrainConfig, train
 
     train_table = dict(doc.get("train", {}))
@@ -153,7 +165,7 @@ def train_member(doc: Mapping[str, Any], run_dir: Path, resume: bool, progress: 
         env_kwargs=dict(doc.get("env_kwargs", {})),
         env_name=doc["env_id"],
     )
-    return result.policy_path
+    return member_policy(result.policy_path.parent)
 
 
 def evaluate_single_agent(
@@ -267,13 +279,17 @@ def run_population(
     for k in range(cfg.members):
         doc, overrides, seed = member_doc(base, cfg, k)
         run_dir = out / f"member_{k}"
-        policy = run_dir / "policy.pt"
-        if not policy.is_file():
+        from flightcombat.td3.trainer import POLICY_NAME
+
+        if (run_dir / POLICY_NAME).is_file():  # finished: reuse it
+            policy = member_policy(run_dir)
+        else:
             member_resume = resume and (run_dir / "checkpoint.pt").is_file()
             policy = train_member(doc, run_dir, member_resume, progress)
         policies.append(policy)
         vs, vr = _last_validation(run_dir)
-        members.append(MemberResult(k, str(run_dir), seed, overrides, None, None, vs, vr))
+        members.append(MemberResult(k, str(run_dir), seed, overrides, None, None, vs, vr,
+                                    policy=str(policy)))
     eval_kwargs = (
         cfg.eval_env_kwargs if cfg.eval_env_kwargs is not None else base.get("env_kwargs", {})
     )

@@ -104,4 +104,12 @@ variations = [{{}}, {{train = {{total_steps = 250}}}}, {{}}]
     assert (out / "population.png").stat().st_size > 0
     best = load_policy(out / "best_policy.pt")
     assert best.obs_dim == 4
+    # Each member is judged by the policy `flightcombat eval RUN_DIR` would evaluate: the
+    # one its validation picked where it wrote one.
+    for k, m in enumerate(members):
+        run = out / f"member_{k}"
+        best_file = run / "policy_best.pt"
+        expected = best_file if best_file.is_file() else run / "policy.pt"
+        assert m["policy"] == str(expected)
+    assert any(m["policy"].endswith("policy_best.pt") for m in members)
     assert np.isfinite(rates).all()
