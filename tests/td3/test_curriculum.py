@@ -282,6 +282,13 @@ def test_train_command_runs_the_f16_trainer(tmp_path, push, capsys):
     out = capsys.readouterr()
     assert "curriculum: won 100% of validation" in out.err
     assert "f16_td3: 40 steps" in out.out
+    # --resume RUN_DIR continues it (a longer budget is the one change a resume may make).
+    config.write_text(config.read_text().replace("total_steps = 40", "total_steps = 60"))
+    assert main(["train", "--resume", str(tmp_path / "run"), "--config", str(config),
+                 "--no-progress"]) == 0
+    out = capsys.readouterr()
+    assert "resuming f16_td3" in out.err and "f16_td3: 60 steps" in out.out
+    assert read_checkpoint(tmp_path / "run" / "checkpoint.pt")["hook"]["stage"] == 1
     config.write_text(config.read_text().replace('"straight"]', '"straigth"]'))
     assert main([*argv, str(tmp_path / "run2")]) != 0
     err = capsys.readouterr().err.strip().splitlines()
