@@ -50,6 +50,8 @@ RECENT = 100
 VALIDATION_STREAM = 1_000_000
 #: Seed stream of the demonstration engagements.
 DEMO_STREAM = 2_000_000
+#: Seed stream of the DAgger engagements (round r, engagement i: index r * 100_000 + i).
+DAGGER_STREAM = 3_000_000
 ENV_ID = "flightcombat/DubinsDogfight-v0"
 
 
@@ -87,12 +89,19 @@ class SelfPlayConfig:
     #: batch_size) of both actors before self-play starts; 0: none.
     bc_pretrain_updates: int = 0
     bc_pretrain_lr: float = 1e-3
+    #: DAgger (Ross et al. 2011) after the first clone: this many rounds in which the clone
+    #: (with Gaussian noise ``bc_dagger_noise``) flies ``bc_dagger_engagements`` against pure
+    #: pursuit, the demo pilot labels every state it visited, and the clone is refitted
+    #: (``bc_pretrain_updates`` more) on all labels so far. 0: none.
+    bc_dagger_rounds: int = 0
+    bc_dagger_engagements: int = 300
+    bc_dagger_noise: float = 0.05
 
     def __post_init__(self) -> None:
         ints = {"total_steps": 1, "num_games": 1, "validation_every_episodes": 0,
                 "validation_engagements": 1, "log_every_steps": 1, "checkpoint_every_steps": 1,
                 "seed": 0, "torch_threads": 1, "demo_engagements": 0,
-                "bc_pretrain_updates": 0}
+                "bc_pretrain_updates": 0, "bc_dagger_rounds": 0, "bc_dagger_engagements": 1}
         for name, lo in ints.items():
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
@@ -100,10 +109,13 @@ class SelfPlayConfig:
         s = self.scripted_share
         if isinstance(s, bool) or not isinstance(s, int | float) or not (0.0 <= s <= 1.0):
             raise ValueError(f"[selfplay] scripted_share must be a number in [0, 1], got {s!r}")
-        for name, lo, hi in (("demo_noise", 0.0, 1.0), ("bc_pretrain_lr", 0.0, 1.0)):
+        for name, lo, hi in (("demo_noise", 0.0, 1.0), ("bc_pretrain_lr", 0.0, 1.0),
+                             ("bc_dagger_noise", 0.0, 1.0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not (lo <= v <= hi):
                 raise ValueError(f"[selfplay] {name} must be a number in [{lo}, {hi}], got {v!r}")
+        if self.bc_dagger_rounds and not self.bc_pretrain_updates:
+            raise ValueError("[selfplay] bc_dagger_rounds needs bc_pretrain_updates >= 1")
         if self.bc_pretrain_updates and not self.demo_pilot:
             raise ValueError("[selfplay] bc_pretrain_updates needs demonstrations: set"
                              " demo_pilot and demo_engagements")
@@ -229,9 +241,12 @@ class SelfPlayTrainer:
         live = np.ones(n, dtype=bool)
         outcome = np.zeros(n, dtype=int)
         rows: list[tuple[np.ndarray, ...]] = []
+        labels: list[np.ndarray] = []
+        self._demo_pilot = pilot
         while live.any():
             obs = world.observations()
             a = np.stack([pilot.act(obs[:, 0]), self.pursuit.act(obs[:, 1])], axis=1)
+            labels.append(a[live, 0].copy())  # the pilot's own action (before any noise)
             if cfg.demo_noise > 0:
                 a[:, 0] = np.clip(a[:, 0] + noise_rng.normal(0.0, cfg.demo_noise, (n, 2)),
                                   -1.0, 1.0)
@@ -245,46 +260,85 @@ class SelfPlayTrainer:
             outcome[done] = world.outcome()[done]
             live &= ~done
         cols = [np.concatenate(c) for c in zip(*rows, strict=True)]
+        #: (observations, the pilot's noiseless actions): what behaviour cloning fits.
+        self._bc_set = (cols[0], np.concatenate(labels))
         #: +1 / -1 / 0 per demonstration engagement (the demo pilot's view).
         self.demo_outcomes = outcome
         return ReplayBuffer.from_arrays(*cols, device=self.device, seed=cfg.seed + 4)
 
     def _pretrain_actors(self, demos: Any) -> None:
-        """Behaviour cloning of agent A's actor on the demonstrations (MSE), copied to B and
-        to both target actors; its figures go to ``pretrain.json`` in the run dir."""
+        """Behaviour cloning of agent A's actor on the demo pilot's (noiseless) actions at the
+        demonstrations' states (MSE), then the DAgger rounds; the clone is copied to B and to
+        both target actors. Its figures go to ``pretrain.json`` in the run dir."""
         cfg, agent = self.cfg, self.agents[0]
-        obs = torch.as_tensor(demos.obs[: len(demos)], dtype=torch.float32, device=self.device)
-        act = torch.as_tensor(demos.actions[: len(demos)], dtype=torch.float32,
-                              device=self.device)
         gen = torch.Generator(device=self.device).manual_seed(cfg.seed + 6)
-        opt = torch.optim.Adam(agent.actor.parameters(), lr=cfg.bc_pretrain_lr)
-        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.bc_pretrain_updates)
+        obs, labels = self._bc_set
         t0 = time.perf_counter()
-        loss = torch.zeros(())
-        for _ in range(cfg.bc_pretrain_updates):
-            idx = torch.randint(0, obs.shape[0], (self.td3.batch_size,), generator=gen,
-                                device=self.device)
-            loss = (agent.actor(obs[idx]) - act[idx]).square().mean()
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            sched.step()
+        rounds = []
+        for r in range(cfg.bc_dagger_rounds + 1):
+            if r > 0:
+                new_obs, new_labels = self._dagger_states(r)
+                obs, labels = np.concatenate([obs, new_obs]), np.concatenate([labels, new_labels])
+            mse = self._fit_actor(agent.actor, obs, labels, gen)
+            res = batched_engagements(self.task, lambda o: agent.act(o, 0.0), self.pursuit,
+                                      self.val_seeds)
+            rounds.append({"round": r, "states": int(obs.shape[0]), "final_mse": mse,
+                           "validation_win_rate": float(np.mean(res["outcome"] == 1)),
+                           "validation_loss_rate": float(np.mean(res["outcome"] == -1))})
+            print(f"behaviour cloning round {r}: {obs.shape[0]} labelled states, mse {mse:.4f},"
+                  f" {rounds[-1]['validation_win_rate']:.0%} wins against pure pursuit",
+                  flush=True)
         state = agent.actor.state_dict()
         for a in self.agents:
             a.actor.load_state_dict(state)
             a.actor_target.load_state_dict(state)
-        res = batched_engagements(self.task, lambda o: agent.act(o, 0.0), self.pursuit,
-                                  self.val_seeds)
         self.pretrain = {
-            "updates": cfg.bc_pretrain_updates, "final_mse": float(loss.detach()),
+            "updates_per_round": cfg.bc_pretrain_updates, "rounds": rounds,
             "seconds": round(time.perf_counter() - t0, 1), "demo_rows": len(demos),
             "demo_pilot_win_rate": float(np.mean(self.demo_outcomes == 1)),
-            "validation_win_rate": float(np.mean(res["outcome"] == 1)),
-            "validation_loss_rate": float(np.mean(res["outcome"] == -1)),
+            "validation_win_rate": rounds[-1]["validation_win_rate"],
         }
         tmp = self.run_dir / ".pretrain.json.tmp"
         tmp.write_text(json.dumps(self.pretrain, indent=2) + "\n")
         os.replace(tmp, self.run_dir / "pretrain.json")
+
+    def _fit_actor(self, actor: torch.nn.Module, obs: np.ndarray, labels: np.ndarray,
+                   gen: torch.Generator) -> float:
+        cfg = self.cfg
+        x = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
+        y = torch.as_tensor(labels, dtype=torch.float32, device=self.device)
+        opt = torch.optim.Adam(actor.parameters(), lr=cfg.bc_pretrain_lr)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.bc_pretrain_updates)
+        loss = torch.zeros(())
+        for _ in range(cfg.bc_pretrain_updates):
+            idx = torch.randint(0, x.shape[0], (self.td3.batch_size,), generator=gen,
+                                device=self.device)
+            loss = (actor(x[idx]) - y[idx]).square().mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+        return float(loss.detach())
+
+    def _dagger_states(self, r: int) -> tuple[np.ndarray, np.ndarray]:
+        """The clone (noisy) flies against pure pursuit; the demo pilot labels its states."""
+        cfg, agent = self.cfg, self.agents[0]
+        n = cfg.bc_dagger_engagements
+        rng = np.random.default_rng([cfg.seed, 7, r])
+        world = DogfightWorld(n, self.task)
+        world.reset_games(np.arange(n), [seeding.np_random(
+            episode_seed(cfg.seed, DAGGER_STREAM, r * 100_000 + i))[0] for i in range(n)])
+        live = np.ones(n, dtype=bool)
+        seen, labels = [], []
+        while live.any():
+            obs = world.observations()
+            a = np.clip(agent.act(obs[:, 0], 0.0) + rng.normal(0.0, cfg.bc_dagger_noise, (n, 2)),
+                        -1.0, 1.0)
+            seen.append(obs[live, 0])
+            labels.append(self._demo_pilot.act(obs[live, 0]))
+            world.step(np.stack([a, self.pursuit.act(obs[:, 1])], axis=1))
+            live &= ~(world.terminated() | world.truncated())
+        return np.concatenate(seen), np.concatenate(labels)
 
     # ---------------------------------------------------------------- bookkeeping
     def _configs(self) -> dict[str, Any]:

@@ -169,7 +169,8 @@ def test_selfplay_bc_pretraining_and_demo_noise(tmp_path):
     clean, noisy = trainer("clean"), trainer("noisy", demo_noise=0.3)
     n = len(clean.buffer.demos)
     assert not np.allclose(clean.buffer.demos.actions[:n], noisy.buffer.demos.actions[:n])
-    t = trainer("bc", bc_pretrain_updates=300, bc_pretrain_lr=3e-3)
+    t = trainer("bc", bc_pretrain_updates=300, bc_pretrain_lr=3e-3, bc_dagger_rounds=1,
+                bc_dagger_engagements=3)
     before = [a.actor.state_dict() for a in trainer("nobc").agents]
     demos = t.buffer.demos
     obs = torch.as_tensor(demos.obs[: len(demos)])
@@ -185,9 +186,13 @@ def test_selfplay_bc_pretraining_and_demo_noise(tmp_path):
     assert any(not torch.equal(before[0][k], v)
                for k, v in t.agents[0].actor.state_dict().items())
     report = json.loads((tmp_path / "bc" / "pretrain.json").read_text())
-    assert report["updates"] == 300 and report["demo_rows"] == len(demos)
+    assert report["updates_per_round"] == 300 and report["demo_rows"] == len(demos)
+    r0, r1 = report["rounds"]  # the first clone, then one DAgger round adds labelled states
+    assert r0["states"] == len(demos) and r1["states"] > r0["states"]
     assert 0.0 <= report["validation_win_rate"] <= 1.0
     with pytest.raises(ValueError, match="bc_pretrain_updates needs demonstrations"):
         SelfPlayConfig(bc_pretrain_updates=10)
+    with pytest.raises(ValueError, match="bc_dagger_rounds needs"):
+        SelfPlayConfig(demo_pilot="standoff", demo_engagements=1, bc_dagger_rounds=2)
     with pytest.raises(ValueError, match="demo_noise"):
         SelfPlayConfig(demo_pilot="standoff", demo_engagements=1, demo_noise=-0.1)
