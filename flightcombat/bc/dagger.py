@@ -115,7 +115,7 @@ def collect_round(
             obs.append(o)
             labels.append(label)
             ids.append(first_episode_id + k)
-            opp_obs = eng.observation(1) if getattr(opponent, "uses_observation", True) else None
+            opp_obs = eng.observation_for(1, opponent)
             out = eng.step(executed, opponent.act(opp_obs, eng.views[1]))
             if out.terminated or out.truncated:
                 w = {"blue": "win", "red": "loss"}.get(out.winner or "draw", "draw")

@@ -15,18 +15,29 @@ import numpy as np
 
 from flightcombat.jsbsim_env.actions import ACTION_DIM
 from flightcombat.jsbsim_env.engagement import DogfightConfig
-from flightcombat.jsbsim_env.observations import check_observation_metadata, get_preset
+from flightcombat.jsbsim_env.observations import (
+    OBSERVATION_PRESET_KEY,
+    PRESETS,
+    check_observation_metadata,
+    get_preset,
+)
 from flightcombat.jsbsim_env.seat import SeatView
 from flightcombat.td3.networks import load_policy
 
 
 class PolicyOpponent:
-    """Flies a seat with a saved deterministic policy on that seat's observation.
+    """Flies a seat with a saved deterministic policy on the observation it was trained on.
+
+    The policy's metadata names its observation preset; the opponent exposes it as
+    ``observation_preset`` and the env builds that preset for its seat, so a clone made on
+    one preset flies against a learner on another. The preset's fields and the action fields
+    must still be the ones this version of the env defines, or the policy is refused.
 
     Args:
         path: a policy file written by ``flightcombat.td3.save_policy`` (clones and TD3
             actors alike), whose metadata carries ``observation_metadata(preset)``.
-        config: the env's config; its observation preset is checked against the policy's.
+        config: the env's config (unused: the policy's own preset decides what it sees; kept
+            so every opponent factory takes it).
     """
 
     uses_observation = True
@@ -34,8 +45,16 @@ class PolicyOpponent:
     def __init__(self, path: str | Path, config: DogfightConfig | None = None) -> None:
         self.path = Path(path)
         self.policy = load_policy(self.path)
-        preset = (config or DogfightConfig()).observation
+        preset = self.policy.metadata.get(OBSERVATION_PRESET_KEY)
+        if preset is None:
+            preset = (config or DogfightConfig()).observation  # the check names what is missing
+        elif preset not in PRESETS:
+            raise ValueError(
+                f"{self.path}: the policy was trained on the observation preset {preset!r},"
+                f" which this version of the env does not have (available: {', '.join(PRESETS)})"
+            )
         check_observation_metadata(self.policy.metadata, preset, str(self.path))
+        self.observation_preset = preset
         n_fields = len(get_preset(preset))
         if self.policy.obs_dim != n_fields or self.policy.act_dim != ACTION_DIM:
             raise ValueError(

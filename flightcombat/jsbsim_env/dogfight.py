@@ -161,10 +161,9 @@ class F16DogfightEnv(gym.Env):
         )
 
     def _observe_opponent(self) -> np.ndarray | None:
-        # Scripted pilots read the SeatView only; they say so and skip the vector.
-        if getattr(self.opponent, "uses_observation", True):
-            return self.engagement.observation(1)
-        return None
+        # Scripted pilots read the SeatView only and skip the vector; saved policies get the
+        # preset they were trained on.
+        return self.engagement.observation_for(1, self.opponent)
 
     def _info(self) -> dict:
         info = self.engagement.info(0)

@@ -136,6 +136,8 @@ class Engagement:
             ),
         )
         self.observer = ObservationBuilder(cfg.observation)
+        #: Builders of other presets, for pilots that name their own (see observation_for).
+        self._observers: dict[str, ObservationBuilder] = {}
         self.reward_terms = (build_reward_terms(cfg.reward), build_reward_terms(cfg.reward))
         self.decision_dt_s = 1.0 / cfg.decision_rate_hz
         self.substeps = cfg.substeps
@@ -281,6 +283,21 @@ class Engagement:
     # ------------------------------------------------------------------------------------
     def observation(self, seat: int) -> np.ndarray:
         return self.observer(self.views[seat])
+
+    def observation_for(self, seat: int, pilot: object) -> np.ndarray | None:
+        """The observation ``pilot`` flies ``seat`` on: ``None`` for a pilot that reads only
+        the SeatView (``uses_observation = False``), its own ``observation_preset`` where it
+        names one (a saved policy sees what it was trained on, whatever the env's preset),
+        else the env's."""
+        if not getattr(pilot, "uses_observation", True):
+            return None
+        preset = getattr(pilot, "observation_preset", None)
+        if preset is None or preset == self.config.observation:
+            return self.observer(self.views[seat])
+        builder = self._observers.get(preset)
+        if builder is None:
+            builder = self._observers[preset] = ObservationBuilder(preset)
+        return builder(self.views[seat])
 
     def seat_outcome(self, seat: int) -> SeatOutcome:
         out = self.outcome

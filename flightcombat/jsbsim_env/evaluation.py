@@ -160,7 +160,7 @@ def evaluate_pilot(
                 # each step, which is exactly the state of the next decision.
                 on_step(e)
                 if not (e.outcome.terminated or e.outcome.truncated):
-                    obs = e.observation(0) if getattr(expert, "uses_observation", True) else None
+                    obs = e.observation_for(0, expert)
                     stats["label"] = np.asarray(expert.act(obs, e.views[0]), dtype=np.float64)
 
             result = fly_engagement(
@@ -199,6 +199,7 @@ class _ErrorTracking:
     def __init__(self, pilot: Opponent, stats: dict) -> None:
         self.pilot, self.stats = pilot, stats
         self.uses_observation = getattr(pilot, "uses_observation", True)
+        self.observation_preset = getattr(pilot, "observation_preset", None)
 
     def reset(self, seed: int | None = None) -> None:
         self.pilot.reset(seed)

@@ -26,7 +26,9 @@ class Opponent(Protocol):
     """Flies one seat. ``reset`` is called at every env reset with a derived seed.
 
     An opponent that reads only the ``SeatView`` may set ``uses_observation = False``; the
-    env then skips building its observation vector and passes ``None``.
+    env then skips building its observation vector and passes ``None``. One that was trained
+    on a particular observation preset may name it as ``observation_preset``; the env then
+    builds that preset for it, whatever preset the learner's seat uses.
     """
 
     def reset(self, seed: int | None = None) -> None: ...

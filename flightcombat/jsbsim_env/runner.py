@@ -41,8 +41,7 @@ class EngagementResult:
 
 
 def _act(pilot: Opponent, eng: Engagement, seat: int) -> np.ndarray:
-    obs = eng.observation(seat) if getattr(pilot, "uses_observation", True) else None
-    return pilot.act(obs, eng.views[seat])
+    return pilot.act(eng.observation_for(seat, pilot), eng.views[seat])
 
 
 def fly_engagement(

@@ -1,4 +1,4 @@
-"""Saved policies plug into the dogfight env as opponents, checked against its observations."""
+"""Saved policies plug into the dogfight env as opponents, each on the preset it was trained on."""
 
 import gymnasium as gym
 import numpy as np
@@ -33,15 +33,29 @@ def test_a_policy_flies_the_opponent_seat(tmp_path):
     np.testing.assert_array_equal(opp.act(obs, None), opp.policy(obs))
 
 
-def test_a_policy_from_another_preset_is_refused(tmp_path):
+def test_a_policy_from_another_preset_sees_its_own_preset(tmp_path):
+    # A 'paper' policy against an 'extended' learner: its seat gets the 'paper' vector it
+    # was trained on, not the learner's, and the learner's seat keeps its own.
     path = _save(tmp_path, preset="paper")
-    with pytest.raises(
-        ValueError, match=r"trained on the 'paper' observation preset.*'egocentric'"
-    ):
-        gym.make("flightcombat/F16Dogfight-v0", opponent=f"policy:{path}")
-    # ... and accepted by an env with that preset.
-    env = gym.make("flightcombat/F16Dogfight-v0", opponent=f"policy:{path}", observation="paper")
-    assert isinstance(env.unwrapped.opponent, PolicyOpponent)
+    env = gym.make("flightcombat/F16Dogfight-v0", opponent=f"policy:{path}",
+                   observation="extended", max_duration_s=5.0)
+    opp = env.unwrapped.opponent
+    assert opp.observation_preset == "paper"
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (len(get_preset("extended")),)
+    obs, *_ = env.step(np.zeros(5, dtype=np.float32))
+    seen = env.unwrapped.opponent_observation
+    from flightcombat.jsbsim_env.observations import ObservationBuilder
+
+    expected = ObservationBuilder("paper")(env.unwrapped.engagement.views[1])
+    np.testing.assert_array_equal(seen, expected)
+
+
+def test_a_policy_of_an_unknown_preset_is_refused(tmp_path):
+    meta = observation_metadata("egocentric")
+    meta["observation_preset"] = "radar_only"
+    with pytest.raises(ValueError, match="preset 'radar_only'.*does not have"):
+        PolicyOpponent(_save(tmp_path, metadata=meta))
 
 
 def test_a_policy_without_observation_metadata_is_refused(tmp_path):
