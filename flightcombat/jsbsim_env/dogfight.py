@@ -74,9 +74,20 @@ class F16DogfightEnv(gym.Env):
     | 15-18 | sin, cos of roll; sin, cos of pitch | - | [-1, 1]    |
     | 19-22 | own rounds, own health, target rounds, target health (fractions) | - | [0, 1] |
 
+    ``extended``: the 23 fields above, then what the autopilot's inner loops act on and a
+    memoryless policy cannot infer from one frame:
+
+    | index | field               | unit     | observation range |
+    |-------|---------------------|----------|-------------------|
+    | 23-25 | roll, pitch, yaw rate / pi rad/s | rad/s | [-3.183, 3.183] |
+    | 26    | sideslip / 0.5 rad  | rad      | [-6.283, 6.283]   |
+    | 27    | gun angle (nose to LOS) / pi | rad | [0, 1]        |
+    | 28-32 | the action flown last step (throttle ... aileron); at reset the trimmed neutral | - | [-1, 1] |
+
     ``paper`` (the study's 3D state): own and opponent roll, pitch, heading; own and
     opponent horizontal and vertical speed; own ammunition; own and opponent positions.
-    ``observations.describe_preset(name)`` prints either table in full.
+    ``observations.describe_preset(name)`` prints any table in full. A saved-policy opponent
+    sees the preset it was trained on, whatever this seat's preset is.
 
     ## Rewards
 
