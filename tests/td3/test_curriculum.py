@@ -219,8 +219,12 @@ def test_init_policy_of_another_preset_is_refused(tmp_path):
 
 
 def test_clone_with_other_hidden_sizes_is_refused_before_training(tmp_path, push):
-    setup = _setup(push, init={"policy": str(REPO / "models" / "bc_opponent.pt")},
-                   td3={"normalize_obs": True})
+    clone = REPO / "models" / "bc_opponent.pt"
+    from flightcombat.td3 import load_policy
+
+    preset = load_policy(clone).metadata["observation_preset"]  # the clone's, so only sizes differ
+    setup = _setup(push, init={"policy": str(clone)}, td3={"normalize_obs": True},
+                   env={"observation": preset})
     with pytest.raises(PolicyFileError, match=r"bc_opponent.pt.*hidden_sizes \[256, 256\]"):
         train_f16(setup, tmp_path / "run")
 
