@@ -21,6 +21,9 @@ import dataclasses
 import json
 import os
 import random
+import signal
+import sys
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping
@@ -262,6 +265,32 @@ def evaluate(
 # --------------------------------------------------------------------------------------------
 # The loop
 # --------------------------------------------------------------------------------------------
+
+
+class _StopRequest:
+    """SIGINT / SIGTERM ask the loop to stop at the next episode end and finish the run as
+    usual (final checkpoint, ``policy.pt``); a second signal stops at once (the last periodic
+    checkpoint then stands). Only in the main thread, where Python delivers signals."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: dict[int, Any] = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._handle)
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print(f"\n{signal.Signals(signum).name}: stopping at the end of this episode and writing"
+              " the checkpoint and policy (again to stop now)", file=sys.stderr)
+
+    def restore(self) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
 
 
 class _Trainer:
@@ -634,6 +663,7 @@ class _Trainer:
         )
         metrics: dict[str, torch.Tensor] = {}
         checkpoint_due = False
+        stop = _StopRequest()
         try:
             while self.step < tcfg.total_steps:
                 flat = self.spaces.flatten(obs)
@@ -699,7 +729,11 @@ class _Trainer:
                         self.next_checkpoint += tcfg.checkpoint_every_steps
                     self.save()
                     checkpoint_due = False
+                # Ctrl-C: finish the episode (one env), so the final checkpoint resumes exactly.
+                if stop.requested and (self.n_envs > 1 or done.all()):
+                    break
         finally:
+            stop.restore()
             bar.close()
         self.vec.close()
         return self._finish(bar)

@@ -115,3 +115,34 @@ def test_killed_run_resumes_exactly(tmp_path):
                 a,
                 b,
             )
+
+
+def test_ctrl_c_finishes_the_episode_writes_the_run_and_it_resumes(tmp_path):
+    config = tmp_path / "pendulum.toml"
+    config.write_text(textwrap.dedent(CONFIG).replace("total_steps = 3000", "total_steps = 50000"))
+    run = tmp_path / "run"
+    proc = _train(config, "--run-dir", str(run))
+    deadline = time.monotonic() + 120
+    while not (run / "checkpoint.pt").exists():
+        assert proc.poll() is None, proc.communicate()[0]
+        assert time.monotonic() < deadline, "no checkpoint within 120 s"
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    out = proc.communicate(timeout=120)[0]
+    assert proc.returncode == 0, out
+    assert "stopping at the end of this episode" in out
+    counters = read_checkpoint(run / "checkpoint.pt")["counters"]
+    # Stopped early, on an episode end (Pendulum's episodes are 200 steps), with the policy
+    # written; the last log row is the stopping step.
+    assert 1000 <= counters["step"] < 50000 and counters["step"] % 200 == 0
+    assert (run / "policy.pt").is_file()
+    assert max(_rows(run)) == counters["step"]
+    resumed = _train(config, "--resume", str(run))
+    while max(_rows(run)) <= counters["step"]:  # it is training again: SIGTERM stops it alike
+        assert resumed.poll() is None, resumed.communicate()[0]
+        assert time.monotonic() < deadline + 120, "the resumed run logged nothing"
+        time.sleep(0.05)
+    resumed.send_signal(signal.SIGTERM)
+    out = resumed.communicate(timeout=120)[0]
+    assert resumed.returncode == 0, out
+    assert read_checkpoint(run / "checkpoint.pt")["counters"]["step"] > counters["step"]
