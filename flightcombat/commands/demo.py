@@ -1,31 +1,50 @@
 """``flightcombat demo``: the README's main job, one command that shows the stack at work.
 
-The autopilot's pursuit expert (blue) hunts a maneuvering opponent (red, a sustained 4 g
-level turn flown by the PID autopilot) from a neutral start in a JSBSim F-16 1v1, and the
-command prints a timeline of the fight and its outcome. It grows with the project (the
-trained agent, a replay file).
+The shipped TD3 agent (``models/td3_f16.pt``, blue) fights the shipped behavioural clone of
+the autopilot (``models/bc_opponent.pt``, red) in a JSBSim F-16 1v1. The command prints a
+timeline of the fight and its outcome and writes a replay of it: a rerun recording
+(``demo.rrd``, open it with ``flightcombat replay`` or ``rerun``) and a Tacview file
+(``demo.acmi``). ``--blue`` / ``--red`` take any opponent name (``autopilot``,
+``ap_level_turn``, ...) or ``policy:PATH``.
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
+#: The repository's models/ (the defaults name shipped files, wherever the command runs).
+MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 #: The engagement the demo flies: blue pilot, red pilot, start geometry, seed.
-DEMO_BLUE = "autopilot"
-DEMO_RED = "ap_level_turn"
-DEMO_START = "neutral"
+DEMO_BLUE = f"policy:{MODELS_DIR / 'td3_f16.pt'}"
+DEMO_RED = f"policy:{MODELS_DIR / 'bc_opponent.pt'}"
+DEMO_START = "offensive"
 DEMO_SEED = 1
+DEMO_OUT = Path("runs") / "demo"
 #: Seconds between two timeline lines.
-TIMELINE_EVERY_S = 5.0
+TIMELINE_EVERY_S = 10.0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("demo", help="the main job: fly a demo engagement and print it")
+    p = subparsers.add_parser("demo", help="the main job: fly a demo engagement, print and"
+                              " replay it")
+    p.add_argument("--blue", default=DEMO_BLUE, help="blue pilot (default: the shipped TD3"
+                   " agent, policy:models/td3_f16.pt)")
+    p.add_argument("--red", default=DEMO_RED, help="red pilot (default: the shipped clone,"
+                   " policy:models/bc_opponent.pt)")
     p.add_argument("--seed", type=int, default=DEMO_SEED, help=f"start seed (default {DEMO_SEED})")
-    p.add_argument("--red", default=DEMO_RED, help=f"the opponent (default {DEMO_RED})")
     p.add_argument("--start", default=DEMO_START, help=f"start geometry (default {DEMO_START})")
+    p.add_argument("--duration", type=float, default=None,
+                   help="time limit in s (default: the env's, 180)")
+    p.add_argument("--out", type=Path, default=DEMO_OUT,
+                   help=f"where demo.rrd and demo.acmi go (default {DEMO_OUT})")
+    p.add_argument("--no-replay", action="store_true", help="write no replay files")
     p.add_argument("--quiet", action="store_true", help="print the outcome only")
     p.set_defaults(func=run)
+
+
+def _label(name: str) -> str:
+    return f"policy:{Path(name.split(':', 1)[1]).name}" if name.startswith("policy:") else name
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,29 +54,41 @@ def run(args: argparse.Namespace) -> int:
     from flightcombat.envs import make_opponent
     from flightcombat.jsbsim_env.engagement import DogfightConfig
     from flightcombat.jsbsim_env.runner import fly_engagement
+    from flightcombat.replay.track import EngagementRecorder
 
-    config = DogfightConfig()
-    blue = make_opponent(DEMO_BLUE, config)
-    red = make_opponent(args.red, config)
+    config = DogfightConfig() if args.duration is None else DogfightConfig(
+        max_duration_s=args.duration)
+    blue, red = make_opponent(args.blue, config), make_opponent(args.red, config)
+    names = (_label(args.blue), _label(args.red))
     every = round(TIMELINE_EVERY_S * config.decision_rate_hz)
-    print(f"JSBSim F-16 1v1: blue {DEMO_BLUE} (the PID pursuit expert) vs red {args.red},"
-          f" {args.start} start, seed {args.seed}")
+    print(f"JSBSim F-16 1v1: blue {names[0]} vs red {names[1]}, {args.start} start,"
+          f" seed {args.seed}")
+    recorder = EngagementRecorder(names, seed=args.seed)
 
-    def timeline(eng) -> None:
+    def on_step(eng) -> None:
+        recorder(eng)
         if args.quiet or eng.step_count % every:
             return
         v = eng.views[0]
-        mode = getattr(blue, "mode", "")
-        print(f"  t={v.time_s:5.1f} s  range {v.geometry.range_m:6.0f} m  angle off"
+        print(f"  t={v.time_s:5.1f} s  range {v.geometry.range_m:6.0f} m  blue gun angle"
               f" {math.degrees(v.geometry.gun_angle_rad):5.1f} deg  aspect"
-              f" {math.degrees(v.geometry.aa_rad):5.1f} deg  blue {mode:7s}"
-              f" {v.own.load_factor_g:4.1f} g  red health {v.target_health:.2f}")
+              f" {math.degrees(v.geometry.aa_rad):5.1f} deg  blue {v.own.load_factor_g:4.1f} g"
+              f"  health blue {v.own_health:.2f} red {v.target_health:.2f}")
 
     t0 = time.perf_counter()
     result = fly_engagement(blue, red, config, seed=args.seed, start=args.start,
-                            on_step=timeline)
+                            on_step=on_step)
     wall_s = time.perf_counter() - t0
     print(f"  {result.summary()}")
     print(f"  simulated {result.duration_s:.0f} s in {wall_s:.1f} s of wall time"
           f" ({result.duration_s / wall_s:.0f}x real time)")
+    if not args.no_replay:
+        from flightcombat.replay import write_rrd
+        from flightcombat.replay.acmi import write_acmi
+
+        args.out.mkdir(parents=True, exist_ok=True)
+        track = recorder.track()
+        rrd = write_rrd(track, args.out / "demo.rrd")
+        acmi = write_acmi(track, args.out / "demo.acmi")
+        print(f"  replay: {rrd} (flightcombat replay {rrd}), Tacview: {acmi}")
     return 0
