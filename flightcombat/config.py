@@ -31,6 +31,30 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
 
 
+def _prefixed(source: str | Path | None, message: str) -> str:
+    return f"{source}: {message}" if source else message
+
+
+def config_table(doc: typing.Mapping[str, Any], key: str,
+                 source: str | Path | None = None) -> dict[str, Any]:
+    """``doc[key]`` as a dict (``{}`` when absent); ``ConfigError`` when it is not a table."""
+    value = doc.get(key, {})
+    if not isinstance(value, dict):
+        raise ConfigError(_prefixed(
+            source, f"{key} must be a table ([{key}]), got {type(value).__name__}"))
+    return dict(value)
+
+
+def check_top_level_keys(doc: typing.Mapping[str, Any], allowed: frozenset[str], trainer: str,
+                         source: str | Path | None = None) -> None:
+    """``ConfigError`` naming the first top-level key a ``trainer`` config does not know."""
+    unknown = sorted(set(doc) - allowed - {"trainer"})
+    if unknown:
+        raise ConfigError(_prefixed(
+            source, f"unknown top-level key {unknown[0]!r} for trainer {trainer!r}; "
+            f"known keys: {', '.join(sorted(allowed | {'trainer'}))}"))
+
+
 def _coerce(value: Any, annotation: Any, where: str) -> Any:
     origin = typing.get_origin(annotation)
     if dataclasses.is_dataclass(annotation):

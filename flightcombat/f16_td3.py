@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from flightcombat.config import ConfigError, from_dict
+from flightcombat.config import ConfigError, check_top_level_keys, config_table, from_dict
 from flightcombat.curriculum import CurriculumConfig, OpponentCurriculum, OpponentPool
 from flightcombat.jsbsim_env.engagement import DogfightConfig
 from flightcombat.jsbsim_env.observations import get_preset
@@ -166,32 +166,20 @@ class F16Setup:
         }
 
 
-def _table(doc: Mapping[str, Any], key: str) -> dict[str, Any]:
-    value = doc.get(key, {})
-    if not isinstance(value, dict):
-        raise ConfigError(f"{key} must be a table ([{key}]), got {type(value).__name__}")
-    return dict(value)
-
-
 def setup_from_doc(
     doc: Mapping[str, Any], train_overrides: Mapping[str, Any] | None = None
 ) -> F16Setup:
     """Parse and validate an ``f16_td3`` config document (unknown keys name themselves)."""
     from flightcombat.td3 import TD3Config, TrainConfig
 
-    unknown = sorted(set(doc) - TOP_LEVEL_KEYS - {"trainer"})
-    if unknown:
-        raise ConfigError(
-            f"unknown top-level key {unknown[0]!r} for trainer 'f16_td3'; known keys:"
-            f" {', '.join(sorted(TOP_LEVEL_KEYS | {'trainer'}))}"
-        )
-    train_table = {**_table(doc, "train"), **dict(train_overrides or {})}
+    check_top_level_keys(doc, TOP_LEVEL_KEYS, "f16_td3")
+    train_table = {**config_table(doc, "train"), **dict(train_overrides or {})}
     setup = F16Setup(
-        env_config=DogfightConfig.from_dict(_table(doc, "env")),
-        init=InitConfig.from_dict(_table(doc, "init")),
-        demos=DemosConfig.from_dict(_table(doc, "demos")),
-        curriculum=CurriculumConfig.from_dict(_table(doc, "curriculum")),
-        td3=TD3Config.from_dict(_table(doc, "td3")),
+        env_config=DogfightConfig.from_dict(config_table(doc, "env")),
+        init=InitConfig.from_dict(config_table(doc, "init")),
+        demos=DemosConfig.from_dict(config_table(doc, "demos")),
+        curriculum=CurriculumConfig.from_dict(config_table(doc, "curriculum")),
+        td3=TD3Config.from_dict(config_table(doc, "td3")),
         train=TrainConfig.from_dict(train_table),
     )
     if setup.train.validation_every_episodes == 0:

@@ -25,9 +25,11 @@ from __future__ import annotations
 import argparse
 import shutil
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from flightcombat.config import check_top_level_keys, config_table
 
 #: Name of the copy of the config kept in each run dir (what --resume reads back).
 RUN_CONFIG_NAME = "config.toml"
@@ -81,24 +83,6 @@ def load_toml(path: Path) -> dict[str, Any]:
         raise ValueError(f"{path}: not valid TOML ({exc})") from exc
 
 
-def _check_top_level(
-    doc: Mapping[str, Any], allowed: frozenset[str], trainer: str, source: Path
-) -> None:
-    unknown = sorted(set(doc) - allowed - {"trainer"})
-    if unknown:
-        raise ValueError(
-            f"{source}: unknown top-level key {unknown[0]!r} for trainer {trainer!r}; "
-            f"known keys: {', '.join(sorted(allowed | {'trainer'}))}"
-        )
-
-
-def _table(doc: Mapping[str, Any], key: str, source: Path) -> dict[str, Any]:
-    value = doc.get(key, {})
-    if not isinstance(value, dict):
-        raise ValueError(f"{source}: {key} must be a table ([{key}]), got {type(value).__name__}")
-    return dict(value)
-
-
 def _run_td3(
     doc: dict[str, Any], args: argparse.Namespace, source: Path, run_dir: Path, resume: bool
 ) -> int:
@@ -107,8 +91,8 @@ def _run_td3(
     env_id = doc.get("env_id")
     if not isinstance(env_id, str) or not env_id:
         raise ValueError(f"{source}: env_id (a registered Gymnasium id) is required")
-    td3_cfg = TD3Config.from_dict(_table(doc, "td3", source))
-    train_table = _table(doc, "train", source)
+    td3_cfg = TD3Config.from_dict(config_table(doc, "td3", source))
+    train_table = config_table(doc, "train", source)
     if args.seed is not None:
         train_table["seed"] = args.seed
     if args.no_progress:
@@ -125,7 +109,7 @@ def _run_td3(
         raise ValueError(
             f"{source}: env_id {env_id!r} is not a registered Gymnasium env ({exc})"
         ) from exc
-    workers_table = _table(doc, "workers", source)
+    workers_table = config_table(doc, "workers", source)
     if args.workers is not None:
         workers_table["workers"] = args.workers
     if args.ray or args.ray_address:
@@ -143,7 +127,7 @@ def _run_td3(
             workers=WorkersConfig.from_dict(workers_table),
             train_config=train_cfg,
             device=args.device,
-            env_kwargs=_table(doc, "env_kwargs", source),
+            env_kwargs=config_table(doc, "env_kwargs", source),
         )
     else:
         result = train(
@@ -153,7 +137,7 @@ def _run_td3(
             resume=resume,
             train_config=train_cfg,
             device=args.device,
-            env_kwargs=_table(doc, "env_kwargs", source),
+            env_kwargs=config_table(doc, "env_kwargs", source),
             env_name=env_id,
         )
     val = "n/a" if result.validation_reward is None else f"{result.validation_reward:.1f}"
@@ -245,7 +229,7 @@ def run(args: argparse.Namespace) -> int:
             f"{source}: unknown trainer {trainer!r}; available: {', '.join(sorted(TRAINERS))}"
         )
     fn, keys = TRAINERS[trainer]
-    _check_top_level(doc, keys, trainer, source)
+    check_top_level_keys(doc, keys, trainer, source)
     if args.resume is None:
         if (run_dir / "checkpoint.pt").exists():
             raise ValueError(
