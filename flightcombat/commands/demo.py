@@ -53,8 +53,7 @@ def run(args: argparse.Namespace) -> int:
 
     from flightcombat.envs import make_opponent
     from flightcombat.jsbsim_env.engagement import DogfightConfig
-    from flightcombat.jsbsim_env.runner import fly_engagement
-    from flightcombat.replay.track import EngagementRecorder
+    from flightcombat.replay import record_episode
 
     config = DogfightConfig() if args.duration is None else DogfightConfig(
         max_duration_s=args.duration)
@@ -63,10 +62,8 @@ def run(args: argparse.Namespace) -> int:
     every = round(TIMELINE_EVERY_S * config.decision_rate_hz)
     print(f"JSBSim F-16 1v1: blue {names[0]} vs red {names[1]}, {args.start} start,"
           f" seed {args.seed}")
-    recorder = EngagementRecorder(names, seed=args.seed)
 
-    def on_step(eng) -> None:
-        recorder(eng)
+    def timeline(eng) -> None:
         if args.quiet or eng.step_count % every:
             return
         v = eng.views[0]
@@ -75,20 +72,17 @@ def run(args: argparse.Namespace) -> int:
               f" {math.degrees(v.geometry.aa_rad):5.1f} deg  blue {v.own.load_factor_g:4.1f} g"
               f"  health blue {v.own_health:.2f} red {v.target_health:.2f}")
 
+    rrd = acmi = None
+    if not args.no_replay:
+        args.out.mkdir(parents=True, exist_ok=True)
+        rrd, acmi = args.out / "demo.rrd", args.out / "demo.acmi"
     t0 = time.perf_counter()
-    result = fly_engagement(blue, red, config, seed=args.seed, start=args.start,
-                            on_step=on_step)
+    result, _ = record_episode(blue, red, config, seed=args.seed, start=args.start, rrd=rrd,
+                               acmi=acmi, pilots=names, on_step=timeline)
     wall_s = time.perf_counter() - t0
     print(f"  {result.summary()}")
-    print(f"  simulated {result.duration_s:.0f} s in {wall_s:.1f} s of wall time"
-          f" ({result.duration_s / wall_s:.0f}x real time)")
-    if not args.no_replay:
-        from flightcombat.replay import write_rrd
-        from flightcombat.replay.acmi import write_acmi
-
-        args.out.mkdir(parents=True, exist_ok=True)
-        track = recorder.track()
-        rrd = write_rrd(track, args.out / "demo.rrd")
-        acmi = write_acmi(track, args.out / "demo.acmi")
+    print(f"  simulated {result.duration_s:.0f} s in {wall_s:.1f} s of wall time, replay"
+          f" files included ({result.duration_s / wall_s:.0f}x real time)")
+    if rrd is not None:
         print(f"  replay: {rrd} (flightcombat replay {rrd}), Tacview: {acmi}")
     return 0

@@ -82,7 +82,7 @@ class F16DogfightEnv(gym.Env):
     | 23-25 | roll, pitch, yaw rate / pi rad/s | rad/s | [-3.183, 3.183] |
     | 26    | sideslip / 0.5 rad  | rad      | [-6.283, 6.283]   |
     | 27    | gun angle (nose to LOS) / pi | rad | [0, 1]        |
-    | 28-32 | the action flown last step (throttle ... aileron); at reset the trimmed neutral | - | [-1, 1] |
+    | 28-32 | last step's action (throttle ... aileron; trim at reset) | - | [-1, 1] |
 
     ``paper`` (the study's 3D state): own and opponent roll, pitch, heading; own and
     opponent horizontal and vertical speed; own ammunition; own and opponent positions.

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import importlib
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -66,10 +67,12 @@ def record_episode(blue: Opponent, red: Opponent, config: DogfightConfig | None 
                    seed: int | None = None, start: str | None = None,
                    rrd: str | os.PathLike | None = None, acmi: str | os.PathLike | None = None,
                    pilots: tuple[str, str] | None = None, engagement: Engagement | None = None,
+                   on_step: Callable[[Engagement], None] | None = None,
                    ) -> tuple[EngagementResult, EngagementTrack]:
     """Fly one engagement with :func:`fly_engagement`, recording it; write the files asked for.
 
-    ``pilots`` labels the two sides (default: the pilots' class names). Returns the
+    ``pilots`` labels the two sides (default: the pilots' class names); ``on_step`` is
+    called after the recorder at every step, as ``fly_engagement`` calls it. Returns the
     engagement's result and its track.
     """
     from flightcombat.jsbsim_env.runner import fly_engagement
@@ -79,8 +82,13 @@ def record_episode(blue: Opponent, red: Opponent, config: DogfightConfig | None 
     if pilots is None:
         pilots = (type(blue).__name__, type(red).__name__)
     recorder = EngagementRecorder(pilots, seed=seed)
+    def record(eng: Engagement) -> None:
+        recorder(eng)
+        if on_step is not None:
+            on_step(eng)
+
     result = fly_engagement(blue, red, config, seed=seed, start=start, engagement=engagement,
-                            on_step=recorder)
+                            on_step=record)
     track = recorder.track()
     if rrd is not None:
         write_rrd(track, rrd)
