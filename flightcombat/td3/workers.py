@@ -386,6 +386,11 @@ class RayWorkerPool:
         self._weights_ref = None
         self.restarts = 0
         self.dropped_messages = 0
+        # Ray restarts a dead actor by itself; when it died between two tasks no task fails,
+        # and only the new incarnation in its next chunk tells. Deaths seen as a failed task
+        # are not counted twice when that new incarnation shows up.
+        self._incarnation: dict[int, int] = {}
+        self._death_counted: set[int] = set()
 
     @property
     def pids(self) -> list[int]:
@@ -411,7 +416,7 @@ class RayWorkerPool:
         for ref in ready:
             w = self._inflight.pop(ref)
             try:
-                chunks.append(ray.get(ref))
+                chunk = ray.get(ref)
             except (
                 ray.exceptions.RayActorError,
                 ray.exceptions.ActorDiedError,
@@ -419,6 +424,16 @@ class RayWorkerPool:
             ):
                 self.restarts += 1
                 self.dropped_messages += 1
+                self._death_counted.add(w)
+            else:
+                chunks.append(chunk)
+                last = self._incarnation.get(w)
+                if last is not None and chunk.incarnation != last:
+                    if w in self._death_counted:
+                        self._death_counted.discard(w)
+                    else:
+                        self.restarts += 1
+                self._incarnation[w] = chunk.incarnation
             self._inflight[self.actors[w].collect.remote(self._weights_ref)] = w
         return chunks
 

@@ -13,16 +13,20 @@ from flightcombat.td3.config import TD3Config, TrainConfig
 from flightcombat.td3.distributed import WorkersConfig, train_distributed
 from flightcombat.td3.networks import load_policy
 
-TOTAL = 1200
+TOTAL = 3000
 
 
-def _kill_first_worker_after(pools, buffer_fill_s=2.0):
-    """Kill worker 0 once the pool is up and has been working for a while."""
+def _kill_first_worker_mid_run(pools, run_dir, deadline_s=120.0):
+    """Kill worker 0 once the learner has written its first checkpoint (500 of the 3,000
+    steps): tied to progress, not to a clock, so a fast machine cannot finish first, and
+    with 2,500 steps to go, time enough for Ray to report the death (it takes ~1 s)."""
 
     def killer():
-        while not pools:
-            time.sleep(0.1)
-        time.sleep(buffer_fill_s)
+        t0 = time.monotonic()
+        while not (pools and (run_dir / "checkpoint.pt").exists()):
+            if time.monotonic() - t0 > deadline_s:
+                return
+            time.sleep(0.01)
         os.kill(pools[0].pids[0], signal.SIGKILL)
 
     t = threading.Thread(target=killer, daemon=True)
@@ -32,7 +36,7 @@ def _kill_first_worker_after(pools, buffer_fill_s=2.0):
 
 def _train(tmp_path, backend):
     pools = []
-    killer = _kill_first_worker_after(pools)
+    killer = _kill_first_worker_mid_run(pools, tmp_path / backend)
     result = train_distributed(
         "Pendulum-v1",
         TD3Config(hidden_sizes=(32, 32), warmup=300, warmup_unit="steps", batch_size=64),
