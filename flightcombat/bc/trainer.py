@@ -6,6 +6,11 @@ clone. Observations are normalised with statistics computed on the *training* sp
 saved with the model. The split is by episode, never by transition: neighbouring transitions
 of one episode are nearly identical, and splitting them would let validation loss flatter
 the clone.
+
+Optional per-sample weights (``sample_weights``) turn the loss into a weighted mean. The
+autopilot's fine corrections near a gun solution (a degree of aim, a few hundredths of
+stick) are a sliver of the squared error that the big recovery actions of noisy demos
+dominate; weighting those states (:func:`gun_zone_weights`) is how they get fitted.
 """
 
 from __future__ import annotations
@@ -35,6 +40,9 @@ class BCConfig:
     val_fraction: float = 0.2
     weight_decay: float = 0.0
     seed: int = 0
+    #: Loss weight of states near a gun solution, relative to 1 elsewhere (1: unweighted;
+    #: see :func:`gun_zone_weights`). Used by callers that build the weights from it.
+    gun_zone_weight: float = 1.0
 
     def __post_init__(self) -> None:
         if not self.hidden_sizes or any(h < 1 for h in self.hidden_sizes):
@@ -45,6 +53,7 @@ class BCConfig:
         check_range("bc.patience", self.patience, 1, 100_000)
         check_range("bc.val_fraction", self.val_fraction, 0.0, 0.9, low_open=True)
         check_range("bc.weight_decay", self.weight_decay, 0.0, 1.0)
+        check_range("bc.gun_zone_weight", self.gun_zone_weight, 1.0, 1000.0)
 
     @classmethod
     def from_dict(cls, data: dict) -> BCConfig:
@@ -64,6 +73,44 @@ class BCResult:
     @property
     def epochs(self) -> int:
         return len(self.history)
+
+
+#: The gun zone of :func:`gun_zone_weights`: inside the gun's longest range (the f16 profile's
+#: ``[gun] max_range_m``) and within the autopilot's fine-tracking angle of the nose (its
+#: ``guidance.fine_tracking_deg``), where a degree of aim decides whether rounds hit.
+GUN_ZONE_MAX_RANGE_M = 1200.0
+GUN_ZONE_MAX_ANGLE_DEG = 6.0
+
+
+def gun_zone_weights(
+    obs: np.ndarray,
+    fields: list[str] | tuple[str, ...],
+    weight: float,
+    *,
+    max_range_m: float = GUN_ZONE_MAX_RANGE_M,
+    max_angle_deg: float = GUN_ZONE_MAX_ANGLE_DEG,
+) -> np.ndarray:
+    """Per-sample loss weights: ``weight`` inside the gun zone, 1 elsewhere.
+
+    ``obs`` are observations of a preset whose fields (``fields``, in order) include
+    ``range`` and ``gun_angle`` (the ``extended`` preset); their scales come from the
+    preset tables, so the zone is in metres and degrees whatever the normalisation.
+    """
+    from flightcombat.jsbsim_env.observations import PRESETS
+
+    names = list(fields)
+    missing = [n for n in ("range", "gun_angle") if n not in names]
+    if missing:
+        raise ValueError(
+            f"gun-zone weights need the observation fields {missing}, which this preset"
+            " lacks: record the demonstrations with --observation extended"
+        )
+    scales = {f.name: f.scale for preset in PRESETS.values() for f in preset}
+    obs = np.asarray(obs)
+    range_m = obs[:, names.index("range")] * scales["range"]
+    angle_deg = np.degrees(obs[:, names.index("gun_angle")] * scales["gun_angle"])
+    inside = (range_m <= max_range_m) & (angle_deg <= max_angle_deg)
+    return np.where(inside, float(weight), 1.0).astype(np.float32)
 
 
 def split_by_episode(
@@ -92,12 +139,15 @@ def train_bc(
     config: BCConfig | None = None,
     *,
     init_actor: Actor | None = None,
+    sample_weights: np.ndarray | None = None,
     device: str = "cpu",
     progress=None,
 ) -> BCResult:
     """Fit a clone; returns the weights of the epoch with the best validation loss.
 
     ``init_actor`` warm-starts from an earlier clone (DAgger rounds), keeping its shape.
+    ``sample_weights`` (N,), positive, weight each transition's squared error in training
+    and in the validation loss that picks the epoch.
     ``progress(epoch, train_loss, val_loss)`` is called after each epoch when given.
     """
     cfg = config or BCConfig()
@@ -116,6 +166,15 @@ def train_bc(
         )
     if not (np.isfinite(obs).all() and np.isfinite(actions).all()):
         raise ValueError("the demonstrations contain NaN or inf observations or actions")
+    if sample_weights is None:
+        weights_np = np.ones(len(obs), dtype=np.float32)
+    else:
+        weights_np = np.asarray(sample_weights, dtype=np.float32)
+        if weights_np.shape != (len(obs),) or not (np.isfinite(weights_np).all()
+                                                   and (weights_np > 0).all()):
+            raise ValueError(
+                f"sample_weights {weights_np.shape} must be ({len(obs)},) finite numbers > 0"
+            )
     torch.manual_seed(cfg.seed)
     train_idx, val_idx, train_eps, val_eps = split_by_episode(
         episode_ids, cfg.val_fraction, cfg.seed
@@ -124,6 +183,7 @@ def train_bc(
     normaliser.update(obs[train_idx])
     x = torch.as_tensor(normaliser.normalise_np(obs), device=device)
     y = torch.as_tensor(np.clip(actions, -1.0, 1.0), device=device)
+    w = torch.as_tensor(weights_np, device=device)
     act_dim = actions.shape[1]
     if init_actor is not None:
         actor = copy.deepcopy(init_actor).to(device)
@@ -134,7 +194,7 @@ def train_bc(
     opt = torch.optim.Adam(actor.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay)
     gen = torch.Generator(device="cpu").manual_seed(cfg.seed)
     t_idx = torch.as_tensor(train_idx)
-    x_val, y_val = x[val_idx], y[val_idx]
+    x_val, y_val, w_val = x[val_idx], y[val_idx], w[val_idx]
 
     best = (math.inf, 0, copy.deepcopy(actor.state_dict()))
     history: list[dict] = []
@@ -144,7 +204,7 @@ def train_bc(
         total, count = 0.0, 0
         for start in range(0, len(perm), cfg.batch_size):
             b = perm[start : start + cfg.batch_size]
-            loss = torch.mean((actor(x[b]) - y[b]) ** 2)
+            loss = _weighted_mse(actor(x[b]), y[b], w[b])
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -152,7 +212,7 @@ def train_bc(
             count += len(b)
         actor.eval()
         with torch.no_grad():
-            val_loss = float(torch.mean((actor(x_val) - y_val) ** 2))
+            val_loss = float(_weighted_mse(actor(x_val), y_val, w_val))
         train_loss = total / count
         history.append({"epoch": epoch, "train_loss": train_loss, "val_loss": val_loss})
         if progress:
@@ -164,3 +224,9 @@ def train_bc(
     actor.load_state_dict(best[2])
     actor.eval()
     return BCResult(actor.cpu(), normaliser, train_eps, val_eps, best[1], best[0], history)
+
+
+def _weighted_mse(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """Mean over samples (weighted) of the mean squared error over the action axes."""
+    per_sample = torch.mean((pred - target) ** 2, dim=1)
+    return torch.sum(weight * per_sample) / torch.sum(weight)
