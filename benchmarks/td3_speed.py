@@ -5,7 +5,9 @@ and action sizes, and thread count, in short interleaved rounds. These machines 
 the best round of each (timeit's advice: other jobs only ever add time) is the headline
 figure, the median is shown beside it.
 
-* **flightcombat**: ``ReplayBuffer.sample`` + ``TD3Agent.update`` (and update alone);
+* **flightcombat**: ``ReplayBuffer.sample`` + ``TD3Agent.update`` (and update alone), eager
+  (the default) and with ``[td3] compile = true`` (``torch.compile``; its 20-30 s of
+  compilation happen before timing, as they do before training; ``--no-compile`` skips it);
 * **SB3**: ``TD3.train(gradient_steps=N)``, which samples its own buffer and updates
   (``pip install stable-baselines3``; it is a benchmark peer, not a dependency);
 * **floor**: the bare ``torch.mm`` products one TD3 update needs, forward and backward
@@ -78,9 +80,9 @@ def _rate(fn: Callable[[int], None], n: int) -> float:
 
 
 def make_ours(
-    hidden: int, batch: int, obs_dim: int, act_dim: int, data: dict
+    hidden: int, batch: int, obs_dim: int, act_dim: int, data: dict, compile: bool = False
 ) -> tuple[Callable, Callable]:
-    cfg = TD3Config(hidden_sizes=(hidden, hidden), batch_size=batch)
+    cfg = TD3Config(hidden_sizes=(hidden, hidden), batch_size=batch, compile=compile)
     agent = TD3Agent(obs_dim, act_dim, -1.0, 1.0, cfg, seed=0)
     buf = ReplayBuffer(len(data["obs"]), obs_dim, act_dim, seed=0)
     buf.add(data["obs"], data["actions"], data["rewards"], data["next_obs"], data["dones"])
@@ -194,6 +196,9 @@ def main() -> None:
     parser.add_argument(
         "--threads", type=int, default=0, help="torch threads (0: as the trainer picks)"
     )
+    parser.add_argument(
+        "--no-compile", action="store_true", help="skip the torch.compile'd learner"
+    )
     args = parser.parse_args()
 
     threads = args.threads or default_torch_threads()
@@ -213,6 +218,16 @@ def main() -> None:
         sb3 = make_sb3(hidden, args.batch, args.obs_dim, args.act_dim, data)
         floor = make_floor(hidden, args.batch, args.obs_dim, args.act_dim)
         runners = {"ours": ours, "ours_update_only": ours_fixed, "floor": floor}
+        if not args.no_compile:
+            start = time.perf_counter()
+            compiled, compiled_fixed = make_ours(
+                hidden, args.batch, args.obs_dim, args.act_dim, data, compile=True
+            )
+            print(
+                f"  (torch.compile of the {hidden}x{hidden} update: "
+                f"{time.perf_counter() - start:.0f} s)"
+            )
+            runners.update(compiled=compiled, compiled_update_only=compiled_fixed)
         if sb3 is not None:
             runners["sb3"] = sb3
         for fn in runners.values():  # warm-up: allocator, MKL, Adam state
@@ -227,6 +242,8 @@ def main() -> None:
         labels = {
             "ours": "flightcombat sample+update",
             "ours_update_only": "flightcombat update only",
+            "compiled": "  compiled sample+update",
+            "compiled_update_only": "  compiled update only",
             "sb3": "stable-baselines3 TD3",
             "floor": "matmul floor",
         }
@@ -238,16 +255,21 @@ def main() -> None:
         if "sb3" not in best:
             print("  stable-baselines3 TD3      not installed (pip install stable-baselines3)")
         for name, fig in (("best", best), ("median", med)):
-            parts = []
-            if "sb3" in fig:
-                r = fig["ours"] / fig["sb3"]
-                verdict = "met" if r >= TARGET_VS_SB3 else "MISSED"
-                parts.append(f"ours/SB3 {r:.2f}x ({verdict} >= {TARGET_VS_SB3})")
-            r = fig["floor"] / fig["ours"]
-            verdict = "met" if r <= TARGET_VS_FLOOR else "MISSED"
-            parts.append(f"time/floor {r:.2f}x ({verdict} <= {TARGET_VS_FLOOR})")
-            parts.append(f"update-only time/floor {fig['floor'] / fig['ours_update_only']:.2f}x")
-            print(f"  ratios ({name}): " + ", ".join(parts))
+            for learner in ("ours", "compiled"):
+                if learner not in fig:
+                    continue
+                parts = []
+                if "sb3" in fig:
+                    r = fig[learner] / fig["sb3"]
+                    verdict = "met" if r >= TARGET_VS_SB3 else "MISSED"
+                    parts.append(f"/SB3 {r:.2f}x ({verdict} >= {TARGET_VS_SB3})")
+                r = fig["floor"] / fig[learner]
+                verdict = "met" if r <= TARGET_VS_FLOOR else "MISSED"
+                parts.append(f"time/floor {r:.2f}x ({verdict} <= {TARGET_VS_FLOOR})")
+                only = fig["floor"] / fig[f"{learner}_update_only"]
+                parts.append(f"update-only time/floor {only:.2f}x")
+                tag = "eager" if learner == "ours" else "compiled"
+                print(f"  ratios ({name}, {tag}): " + ", ".join(parts))
 
 
 if __name__ == "__main__":

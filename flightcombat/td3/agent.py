@@ -18,13 +18,13 @@ metrics as device tensors, so it never waits on the device (no ``.item()``).
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 import torch
 
-from flightcombat.td3.buffers import Batch
+from flightcombat.td3.buffers import Batch, batch_from_rows, row_width
 from flightcombat.td3.config import TD3Config
 from flightcombat.td3.networks import (
     OBS_CLIP_STD,
@@ -32,6 +32,14 @@ from flightcombat.td3.networks import (
     ObsNormaliser,
     TwinCritic,
     check_state_dict_shapes,
+)
+from flightcombat.td3.relu_update import (
+    AdamTensors,
+    ReluNets,
+    UpdateConstants,
+    actor_loss_and_grads,
+    adam_step,
+    relu_td3_update,
 )
 
 
@@ -47,69 +55,104 @@ def make_adam(
     return torch.optim.Adam(params, lr=lr, foreach=impl == "foreach")
 
 
-class AdamStep:
-    """``optimizer.step()`` for a fused Adam, calling its kernel directly.
+def adam_tensors(optimizer: torch.optim.Adam) -> AdamTensors:
+    """A fused Adam's parameters and state as tensor lists, creating the state if missing.
 
     ``torch.optim.Adam.step`` spends ~180 us per call in Python bookkeeping on these CPUs
     (measured: 295 us per step against 116 us for the kernel on a 256x256 critic), a few
-    percent of a TD3 update. After one ordinary step has created the optimizer's state, this
-    does what that step does for fused Adam without weight decay or AMSGrad: add 1 to each
-    step counter, then one ``_fused_adam_`` over all parameters, on the optimizer's own state
-    tensors (so its ``state_dict`` stays right). Anything else goes through ``step()``.
+    percent of a TD3 update, so the agent calls the kernel itself
+    (:func:`~flightcombat.td3.relu_update.adam_step`) on the optimiser's own state tensors,
+    and its ``state_dict`` stays right. A fresh optimiser's state is created here as its
+    first ``step()`` would create it (zero moments, a float32 step counter on the device).
     """
+    (group,) = optimizer.param_groups
+    params = group["params"]
+    for p in params:
+        if not optimizer.state[p]:
+            optimizer.state[p] = {
+                "step": torch.zeros((), dtype=torch.float32, device=p.device),
+                "exp_avg": torch.zeros_like(p, memory_format=torch.preserve_format),
+                "exp_avg_sq": torch.zeros_like(p, memory_format=torch.preserve_format),
+            }
+    states = [optimizer.state[p] for p in params]
+    beta1, beta2 = group["betas"]
+    return AdamTensors(
+        [st["exp_avg"] for st in states],
+        [st["exp_avg_sq"] for st in states],
+        [st["step"] for st in states],
+        float(group["lr"]),
+        float(beta1),
+        float(beta2),
+        float(group["eps"]),
+    )
 
-    def __init__(self, optimizer: torch.optim.Adam) -> None:
-        self.opt = optimizer
-        group = optimizer.param_groups[0]
-        self._direct = (
-            len(optimizer.param_groups) == 1
-            and bool(group.get("fused"))
-            and not group["amsgrad"]
-            and not group["maximize"]
-            and group["weight_decay"] == 0
-            and not isinstance(group["lr"], torch.Tensor)
-            and hasattr(torch, "_fused_adam_")
-        )
-        self._state: tuple[list[torch.Tensor], ...] | None = None
 
-    def reset(self) -> None:
-        """Forget the bound state tensors (after ``optimizer.load_state_dict``)."""
-        self._state = None
+def supports_direct_adam(optimizer: torch.optim.Adam) -> bool:
+    """Whether :func:`adam_tensors` + ``adam_step`` do exactly what ``optimizer.step()`` does."""
+    group = optimizer.param_groups[0]
+    return (
+        len(optimizer.param_groups) == 1
+        and bool(group.get("fused"))
+        and not group["amsgrad"]
+        and not group["maximize"]
+        and group["weight_decay"] == 0
+        and not isinstance(group["lr"], torch.Tensor)
+        and hasattr(torch, "_fused_adam_")
+    )
 
-    def __call__(self) -> None:
-        if not self._direct or self._state is None:
-            self.opt.step()
-            if self._direct:
-                params = self.opt.param_groups[0]["params"]
-                states = [self.opt.state[p] for p in params]
-                self._state = (
-                    params,
-                    [s["exp_avg"] for s in states],
-                    [s["exp_avg_sq"] for s in states],
-                    [s["step"] for s in states],
-                )
-            return
-        params, exp_avgs, exp_avg_sqs, steps = self._state
-        group = self.opt.param_groups[0]
-        beta1, beta2 = group["betas"]
-        torch._foreach_add_(steps, 1)
-        torch._fused_adam_(
-            params,
-            [p.grad for p in params],
-            exp_avgs,
-            exp_avg_sqs,
-            [],
-            steps,
-            lr=group["lr"],
-            beta1=beta1,
-            beta2=beta2,
-            weight_decay=0.0,
-            eps=group["eps"],
-            amsgrad=False,
-            maximize=False,
-            grad_scale=None,
-            found_inf=None,
-        )
+
+def compile_update(agent: TD3Agent) -> Callable[..., Any]:
+    """:func:`relu_td3_update` compiled by ``torch.compile`` for ``agent``'s shapes, now.
+
+    Compiling takes 20-30 s on two CPU cores (torch caches the result on disk for later
+    processes). It happens here, on copies of the agent's tensors, so that a missing C++
+    compiler or an unsupported device fails before training starts, naming the fix. Both
+    graphs (critic-only and critic-and-actor updates) are built.
+    """
+    options = {"cpp_wrapper": True} if agent.device.type == "cpu" else None
+    fn = torch.compile(relu_td3_update, fullgraph=True, dynamic=False, options=options)
+    nets = ReluNets(*([t.clone() for t in group] for group in agent._nets()))
+    # A batch in the layout every buffer samples (column views of one block of rows), so the
+    # first real batch finds its graph: a different layout would compile again.
+    n, o, a = agent.config.batch_size, agent.obs_dim, agent.act_dim
+    rows = np.zeros((n, row_width(o, a)), dtype=np.float32)
+    example = batch_from_rows(rows, o, a, agent.device)
+
+    norm = agent._norm_params()
+    if norm is not None:
+        norm = (norm[0].clone(), norm[1].clone(), norm[2])
+    try:
+        for actor_step in (False, True):
+            fn(
+                nets,
+                _clone_adam(adam_tensors(agent.critic_opt)),
+                _clone_adam(adam_tensors(agent.actor_opt)),
+                agent._consts,
+                example.obs,
+                example.next_obs,
+                example.actions,
+                example.rewards,
+                example.terminations,
+                torch.zeros(n, a, device=agent.device),
+                norm,
+                actor_step,
+            )
+    except Exception as exc:  # torch raises many kinds (BackendCompilerFailed, OSError...)
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise RuntimeError(
+            f"[td3] compile = true: torch.compile failed on {agent.device} ({first}); it "
+            "needs a working C++ compiler on a CPU (g++ or clang) or Triton on a GPU. Set "
+            "[td3] compile = false to train with the eager update (same numbers, slower)."
+        ) from exc
+    return fn
+
+
+def _clone_adam(state: AdamTensors) -> AdamTensors:
+    return state._replace(
+        exp_avg=[t.clone() for t in state.exp_avg],
+        exp_avg_sq=[t.clone() for t in state.exp_avg_sq],
+        step=[t.clone() for t in state.step],
+    )
 
 
 class TD3Agent:
@@ -167,13 +210,58 @@ class TD3Agent:
         self.rng = np.random.default_rng(seed)
         self.torch_gen = torch.Generator(device=self.device)
         self.torch_gen.manual_seed(int(np.random.default_rng(seed).integers(2**62)))
+        self._nets_cache: ReluNets | None = None
+        self._adam_cache: tuple[AdamTensors, AdamTensors] | None = None
         #: Critic updates done so far; the actor updates when it is a multiple of policy_delay.
         self.n_updates = 0
-        # ReLU nets get hand-written backward passes (equal to autograd's, tested).
-        self._by_hand = cfg.activation == "relu"
-        self._actor_linears = [m for m in self.actor.net if isinstance(m, torch.nn.Linear)]
-        self._actor_step = AdamStep(self.actor_opt)
-        self._critic_step = AdamStep(self.critic_opt)
+        # TD3's own case (ReLU nets, fused Adam) runs relu_td3_update: hand-written gradients
+        # (equal to autograd's, tested) and the Adam kernel called directly, eager or compiled.
+        self._fast = cfg.activation == "relu" and all(
+            supports_direct_adam(o) for o in (self.actor_opt, self.critic_opt)
+        )
+        if cfg.compile and not self._fast:
+            raise ValueError(
+                '[td3] compile = true needs activation = "relu" and adam_impl = "fused" '
+                f"(got {cfg.activation!r}, {cfg.adam_impl!r}, fused Adam "
+                f"{'available' if self.actor_opt.param_groups[0].get('fused') else 'unavailable'}"
+                f" on {self.device})"
+            )
+        self._consts = UpdateConstants(
+            cfg.gamma,
+            cfg.tau,
+            cfg.target_noise,
+            cfg.target_noise_clip,
+            self.obs_dim,
+            self.action_bias,
+            self.action_scale,
+        )
+        self._update_fn = relu_td3_update
+        if cfg.compile:
+            self._update_fn = compile_update(self)
+
+    def _nets(self) -> ReluNets:
+        """Detached views of every network's parameters (in place updates reach the modules).
+
+        Built once: the modules' parameters are only ever updated in place (optimisers,
+        Polyak, ``load_state_dict``), so the views stay theirs.
+        """
+        if self._nets_cache is not None:
+            return self._nets_cache
+
+        def linears(actor: Actor) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+            layers = [m for m in actor.net if isinstance(m, torch.nn.Linear)]
+            return [m.weight.detach() for m in layers], [m.bias.detach() for m in layers]
+
+        def stacked(critic: TwinCritic) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+            return [w.detach() for w in critic.weights], [b.detach() for b in critic.biases]
+
+        self._nets_cache = ReluNets(
+            *linears(self.actor),
+            *linears(self.actor_target),
+            *stacked(self.critic),
+            *stacked(self.critic_target),
+        )
+        return self._nets_cache
 
     # ----------------------------------------------------------------------------------------
     @classmethod
@@ -197,13 +285,11 @@ class TD3Agent:
         )
 
     def _normalise(self, obs: torch.Tensor) -> torch.Tensor:
-        if self.normaliser is None:
+        params = self._norm_params()
+        if params is None:
             return obs
-        if self._norm_cache is None or self._norm_cache[0] != self.normaliser.count:
-            mean, inv_std = self.normaliser.torch_params(self.device)
-            self._norm_cache = (self.normaliser.count, mean, inv_std)
-        _, mean, inv_std = self._norm_cache
-        return ((obs - mean) * inv_std).clamp_(-OBS_CLIP_STD, OBS_CLIP_STD)
+        mean, inv_std, clip = params
+        return ((obs - mean) * inv_std).clamp_(-clip, clip)
 
     @torch.inference_mode()
     def act(self, obs: np.ndarray, noise: float = 0.0) -> np.ndarray:
@@ -244,50 +330,88 @@ class TD3Agent:
         behaviour-cloning term is on).
         """
         cfg = self.config
-        obs, next_obs = self._normalise(batch.obs), self._normalise(batch.next_obs)
-        actions = (batch.actions - self.action_bias) / self.action_scale  # env units -> [-1, 1]
+        noise = torch.randn(batch.actions.shape, generator=self.torch_gen, device=self.device)
+        # Delayed actor and target updates (none during the critic-only warm-up).
+        actor_due = (
+            self.n_updates >= cfg.actor_warmup_updates and self.n_updates % cfg.policy_delay == 0
+        )
+        bc_weight = cfg.bc_weight_at(self.n_updates)
+        # A q_filter term annealed to 0 is plain TD3: take the cheaper by-hand step.
+        plain = cfg.bc == "none" or (cfg.bc == "q_filter" and bc_weight == 0.0)
+        if self._fast:
+            critic_adam, actor_adam = self._adams()
+            critic_loss, q_mean, actor_loss = self._update_fn(
+                self._nets(),
+                critic_adam,
+                actor_adam,
+                self._consts,
+                batch.obs,
+                batch.next_obs,
+                batch.actions,
+                batch.rewards,
+                batch.terminations,
+                noise,
+                self._norm_params(),
+                actor_due and plain,
+            )
+        else:
+            critic_loss, q_mean = self._autograd_critic_step(batch, noise)
+            actor_loss = None
+        metrics = {"critic_loss": critic_loss.detach(), "q": q_mean.detach()}
+        if actor_due and actor_loss is None:
+            obs = self._normalise(batch.obs)
+            actor_loss = self._autograd_actor_step(
+                obs, self._unit_actions(batch), batch.is_demo, metrics, bc_weight
+            )
+            with torch.no_grad():
+                torch._foreach_lerp_(self._target_params, self._online_params, cfg.tau)
+        if actor_loss is not None:
+            metrics["actor_loss"] = actor_loss.detach()
+        self.n_updates += 1
+        return metrics
 
-        # --- critics: clipped double-Q target with target-policy smoothing
+    def _unit_actions(self, batch: Batch) -> torch.Tensor:
+        """The batch's actions mapped from env units to the actor's ``[-1, 1]``."""
+        return (batch.actions - self.action_bias) / self.action_scale
+
+    def _adams(self) -> tuple[AdamTensors, AdamTensors]:
+        """The critic's and the actor's Adam state tensors (rebound after a state load)."""
+        if self._adam_cache is None:
+            self._adam_cache = (adam_tensors(self.critic_opt), adam_tensors(self.actor_opt))
+        return self._adam_cache
+
+    def _norm_params(self) -> tuple[torch.Tensor, torch.Tensor, float] | None:
+        """``(mean, 1/std, clip)`` of the observation normaliser, or ``None``."""
+        if self.normaliser is None:
+            return None
+        if self._norm_cache is None or self._norm_cache[0] != self.normaliser.count:
+            mean, inv_std = self.normaliser.torch_params(self.device)
+            self._norm_cache = (self.normaliser.count, mean, inv_std)
+        _, mean, inv_std = self._norm_cache
+        return mean, inv_std, OBS_CLIP_STD
+
+    def _autograd_critic_step(
+        self, batch: Batch, noise: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The critic step through autograd (non-ReLU nets or a non-fused Adam)."""
+        cfg = self.config
+        actions = self._unit_actions(batch)
+        obs, next_obs = self._normalise(batch.obs), self._normalise(batch.next_obs)
         with torch.no_grad():
-            noise = torch.randn(actions.shape, generator=self.torch_gen, device=self.device)
-            noise = noise.mul_(cfg.target_noise).clamp_(
+            smoothing = noise.mul(cfg.target_noise).clamp_(
                 -cfg.target_noise_clip, cfg.target_noise_clip
             )
-            next_actions = self.actor_target.normalised(next_obs).add_(noise).clamp_(-1.0, 1.0)
+            next_actions = self.actor_target.normalised(next_obs).add_(smoothing).clamp_(-1, 1)
             target_q = self.critic_target(next_obs, next_actions).amin(dim=0)
             target = torch.addcmul(
                 batch.rewards, 1.0 - batch.terminations, target_q, value=cfg.gamma
             )
-        # Loss = MSE(Q1, y) + MSE(Q2, y), as in Fujimoto's code. ReLU critics get their
-        # gradients from a hand-written backward pass (same numbers, less overhead on a CPU).
-        if self._by_hand:
-            critic_loss, q_mean = self.critic.mse_and_grads(obs, actions, target)
-        else:
-            q = self.critic(obs, actions)  # (2, B)
-            critic_loss = (q - target).square().mean(dim=1).sum()
-            q_mean = q[0].detach().mean()
-            self.critic_opt.zero_grad(set_to_none=True)
-            critic_loss.backward()
-        self._critic_step()
-        metrics = {"critic_loss": critic_loss.detach(), "q": q_mean}
-
-        # --- delayed actor and target updates (none during the critic-only warm-up)
-        if self.n_updates >= cfg.actor_warmup_updates and self.n_updates % cfg.policy_delay == 0:
-            bc_weight = cfg.bc_weight_at(self.n_updates)
-            # A q_filter term annealed to 0 is plain TD3: take the cheaper by-hand step.
-            plain = cfg.bc == "none" or (cfg.bc == "q_filter" and bc_weight == 0.0)
-            if self._by_hand and plain:
-                actor_loss = self._actor_loss_and_grads(obs)
-                self._actor_step()
-            else:
-                actor_loss = self._autograd_actor_step(
-                    obs, actions, batch.is_demo, metrics, bc_weight
-                )
-            with torch.no_grad():
-                torch._foreach_lerp_(self._target_params, self._online_params, cfg.tau)
-            metrics["actor_loss"] = actor_loss.detach()
-        self.n_updates += 1
-        return metrics
+        q = self.critic(obs, actions)  # (2, B)
+        critic_loss = (q - target).square().mean(dim=1).sum()
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+        return critic_loss, q[0].detach().mean()
 
     def _autograd_actor_step(
         self,
@@ -313,53 +437,31 @@ class TD3Agent:
             metrics["bc_loss"] = bc_loss.detach()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
-        self._actor_step()
+        if self._fast:
+            with torch.no_grad():
+                params = list(self.actor.parameters())
+                adam_step(
+                    [p.detach() for p in params],
+                    [p.grad for p in params],
+                    self._adams()[1],
+                )
+        else:
+            self.actor_opt.step()
         return actor_loss
 
     @torch.no_grad()
     def _actor_loss_and_grads(self, obs: torch.Tensor) -> torch.Tensor:
-        """``-mean(Q1(s, pi(s)))`` and its gradient on the actor's parameters, by hand.
+        """``-mean(Q1(s, pi(s)))``, with its gradient written into each actor ``.grad``.
 
-        The same numbers as autograd through ``actor.normalised`` and ``critic.q1`` (a test
-        holds them equal); ReLU actor and critic only. Overwrites each actor ``.grad``.
+        The hand-written pass the fast update uses (ReLU nets), for tests and inspection.
         """
-        linears = self._actor_linears
-        inputs, h = [], obs  # the input of every actor layer
-        for i, lin in enumerate(linears):
-            inputs.append(h)
-            h = torch.addmm(lin.bias, h, lin.weight.t())
-            if i < len(linears) - 1:
-                h = h.relu_()
-        pi = h.tanh_()
-        # Critic 1 forward, keeping the (post-ReLU) input of each of its layers.
-        ws = [w[0] for w in self.critic.weights]
-        bs = [b[0] for b in self.critic.biases]
-        c_inputs, z = [], torch.cat([obs, pi], dim=1)
-        for i, (w, b) in enumerate(zip(ws, bs, strict=True)):
-            c_inputs.append(z)
-            z = torch.addmm(b, z, w)
-            if i < len(ws) - 1:
-                z = z.relu_()
-        q = z.squeeze(-1)
-        batch = obs.shape[0]
-        # dLoss/dQ = -1/B on every row; back through critic 1 to the action columns.
-        g = torch.full((batch, 1), -1.0 / batch, device=obs.device)
-        for i in range(len(ws) - 1, 0, -1):
-            g = torch.mm(g, ws[i].t()).mul_(c_inputs[i] > 0)
-        g = torch.mm(g, ws[0][self.obs_dim :].t())  # dLoss/dpi, (B, act)
-        g = g.mul_(1.0 - pi * pi)  # through tanh
-        for i in range(len(linears) - 1, -1, -1):
-            lin = linears[i]
-            if lin.weight.grad is None:
-                lin.weight.grad, lin.bias.grad = (
-                    torch.empty_like(lin.weight),
-                    torch.empty_like(lin.bias),
-                )
-            torch.mm(g.t(), inputs[i], out=lin.weight.grad)
-            torch.sum(g, dim=0, out=lin.bias.grad)
-            if i > 0:
-                g = torch.mm(g, lin.weight).mul_(inputs[i] > 0)
-        return -q.mean()
+        nets = self._nets()
+        loss, grads = actor_loss_and_grads(
+            obs, nets.actor_w, nets.actor_b, nets.critic_w, nets.critic_b, self.obs_dim
+        )
+        for p, g in zip(self.actor.parameters(), grads, strict=True):
+            p.grad = g
+        return loss
 
     def _bc_loss(
         self,
@@ -460,8 +562,7 @@ class TD3Agent:
             getattr(self, name).load_state_dict(state[name])
         self.actor_opt.load_state_dict(state["actor_opt"])
         self.critic_opt.load_state_dict(state["critic_opt"])
-        self._actor_step.reset()
-        self._critic_step.reset()
+        self._adam_cache = None  # the optimisers hold new state tensors
         self.n_updates = int(state["n_updates"])
         self.rng.bit_generator.state = state["rng"]
         self.torch_gen.set_state(state["torch_gen"])

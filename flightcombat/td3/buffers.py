@@ -149,20 +149,15 @@ class ReplayBuffer:
         return self.rng.integers(0, self.size, size=batch_size)
 
     def get(self, idx: np.ndarray) -> Batch:
-        """The transitions at ``idx`` as a :class:`Batch` on the buffer's device.
+        """The transitions at ``idx`` as a :class:`Batch` on the buffer's device."""
+        return batch_from_rows(self.get_rows(idx), self.obs_dim, self.act_dim, self.device)
 
-        The fields are column views of one gathered block (not contiguous; torch's
-        products take the row stride as it is).
-        """
-        rows = torch.from_numpy(self._rows[idx]).to(self.device, non_blocking=True)
-        o, a = self.obs_dim, self.act_dim
-        return Batch(
-            rows[:, :o],
-            rows[:, o : o + a],
-            rows[:, o + a],
-            rows[:, o + a + 1 : 2 * o + a + 1],
-            rows[:, 2 * o + a + 1],
-        )
+    def get_rows(self, idx: np.ndarray) -> np.ndarray:
+        """The rows at ``idx``, ``[obs | action | reward | next_obs | terminated]``: one gather."""
+        return np.take(self._rows, idx, axis=0)
+
+    def sample_rows(self, batch_size: int) -> np.ndarray:
+        return self.get_rows(self.sample_indices(batch_size))
 
     def sample(self, batch_size: int) -> Batch:
         return self.get(self.sample_indices(batch_size))
@@ -202,18 +197,39 @@ def _check_kind(buf: Any, state: Mapping[str, Any], dims: list[int]) -> None:
         )
 
 
-def _to_batch(
-    device: torch.device,
-    obs: np.ndarray,
-    actions: np.ndarray,
-    rewards: np.ndarray,
-    next_obs: np.ndarray,
-    terminations: np.ndarray,
-) -> Batch:
-    def t(x: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(x).to(device, non_blocking=True)
+def row_width(obs_dim: int, act_dim: int) -> int:
+    """Floats per transition row: ``[obs | action | reward | next_obs | terminated]``."""
+    return 2 * obs_dim + act_dim + 2
 
-    return Batch(t(obs), t(actions), t(rewards), t(next_obs), t(terminations))
+
+def batch_from_rows(
+    rows: np.ndarray,
+    obs_dim: int,
+    act_dim: int,
+    device: torch.device | str = "cpu",
+    is_demo: torch.Tensor | None = None,
+) -> Batch:
+    """A :class:`Batch` of column views of a ``(B, row_width)`` float32 block of rows.
+
+    Every buffer hands out batches in this one layout (the fields are not contiguous;
+    torch's products take the row stride as it is), so a compiled update meets one layout.
+    On the CPU the block is sliced in numpy and each view wrapped without a copy: five torch
+    slicing ops would cost more than the gather itself.
+    """
+    o, a = obs_dim, act_dim
+    if rows.ndim != 2 or rows.shape[1] != row_width(o, a) or rows.dtype != np.float32:
+        raise ValueError(
+            f"batch_from_rows: rows of shape {rows.shape} and dtype {rows.dtype}, expected "
+            f"(B, {row_width(o, a)}) float32"
+        )
+    cuts = (slice(0, o), slice(o, o + a), o + a, slice(o + a + 1, 2 * o + a + 1), 2 * o + a + 1)
+    device = torch.device(device)
+    if device.type == "cpu":
+        fields = [torch.from_numpy(rows[:, c]) for c in cuts]
+    else:  # one transfer, then views on the device
+        block = torch.from_numpy(rows).to(device, non_blocking=True)
+        fields = [block[:, c] for c in cuts]
+    return Batch(*fields, is_demo=is_demo)
 
 
 # --------------------------------------------------------------------------------------------
@@ -409,6 +425,12 @@ class HerReplayBuffer:
         return (start + offset) % self.capacity
 
     def sample(self, batch_size: int) -> Batch:
+        return batch_from_rows(
+            self.sample_rows(batch_size), self.obs_dim + self.goal_dim, self.act_dim
+        )
+
+    def sample_rows(self, batch_size: int) -> np.ndarray:
+        """A batch as one block of rows (see :func:`batch_from_rows`), goals relabelled."""
         idx = self.sample_indices(batch_size)
         goals = self.desired_goal[idx]  # fancy indexing copies: safe to overwrite rows
         rewards = self.rewards[idx]
@@ -418,9 +440,14 @@ class HerReplayBuffer:
             her = idx[:n_her]
             goals[:n_her] = self.next_achieved_goal[self.relabel_goal_indices(her)]
             rewards[:n_her], terms[:n_her] = self.recompute(her, goals[:n_her])
-        obs = np.concatenate([self.observation[idx], goals], axis=1)
-        next_obs = np.concatenate([self.next_observation[idx], goals], axis=1)
-        return _to_batch(self.device, obs, self.actions[idx], rewards, next_obs, terms)
+        o, g, a = self.obs_dim, self.goal_dim, self.act_dim
+        rows = np.empty((batch_size, row_width(o + g, a)), dtype=np.float32)
+        rows[:, :o], rows[:, o : o + g] = self.observation[idx], goals
+        rows[:, o + g : o + g + a], rows[:, o + g + a] = self.actions[idx], rewards
+        nxt = o + g + a + 1
+        rows[:, nxt : nxt + o], rows[:, nxt + o : nxt + o + g] = self.next_observation[idx], goals
+        rows[:, -1] = terms
+        return rows
 
     def recompute(self, idx: np.ndarray, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Reward and termination of transitions ``idx`` under ``goals`` (both float32, (n,))."""
@@ -532,13 +559,15 @@ class DemoSeededReplayBuffer:
         n_demo = int(round(batch_size * self.demo_share))
         parts = []
         if n_demo > 0:
-            parts.append(self.demos.sample(n_demo))
+            parts.append(self.demos.sample_rows(n_demo))
         if batch_size - n_demo > 0:
-            parts.append(self.online.sample(batch_size - n_demo))
-        fields = [torch.cat([getattr(p, f) for p in parts]) for f in Batch._fields[:5]]
+            parts.append(self.online.sample_rows(batch_size - n_demo))
         is_demo = torch.zeros(batch_size, dtype=torch.bool, device=self.device)
         is_demo[:n_demo] = True
-        return Batch(*fields, is_demo=is_demo)
+        rows = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        return batch_from_rows(
+            rows, self.demos.obs_dim, self.demos.act_dim, self.device, is_demo=is_demo
+        )
 
     def state_dict(self) -> dict[str, Any]:
         # The demonstrations are an input of the run, not state: only their sampler's RNG.

@@ -161,6 +161,10 @@ class TD3Config(_Validated):
     critic_lr: float = field(default=3e-4, metadata=_rng(0, 1, lo_open=True))
     #: Adam implementation: "fused" (one kernel for all parameters), "foreach" or "plain".
     adam_impl: str = field(default="fused", metadata=_choices("fused", "foreach", "plain"))
+    #: Compile the update with torch.compile (ReLU nets and fused Adam only): 20-30 s of
+    #: compilation when the agent is built, then about 1.2-1.5x faster updates on a CPU
+    #: (benchmarks/td3_speed.py); needs a C++ compiler. Worth it for runs of 10k+ updates.
+    compile: bool = False
     batch_size: int = field(default=256, metadata=_rng(1))
     gamma: float = field(default=0.99, metadata=_rng(0, 1))
     #: Polyak factor of the target networks: target <- (1 - tau) target + tau online.

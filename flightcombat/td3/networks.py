@@ -21,6 +21,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from flightcombat.td3.relu_update import critic_mse_and_grads
+
 #: Format tag written into every policy file; load_policy refuses anything else.
 POLICY_FORMAT = "flightcombat.td3.policy"
 POLICY_FORMAT_VERSION = 1
@@ -195,27 +197,14 @@ class TwinCritic(nn.Module):
         """
         if self.activation is not torch.relu:
             raise ValueError("mse_and_grads is written for ReLU critics")
-        x = torch.cat([obs, action], dim=1)
-        inputs = [x.expand(self.n_critics, *x.shape)]  # the input of every layer
-        h = inputs[0]
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            h = torch.baddbmm(b, h, w)
-            if i < last:
-                h = h.relu_()
-                inputs.append(h)
-        q1_mean = h[0].mean()
-        err = h.squeeze(-1) - target  # (n, B)
-        loss = err.square().mean(dim=1).sum()
-        g = err.mul_(2.0 / err.shape[1]).unsqueeze(-1)  # dLoss/dQ, (n, B, 1)
-        for i in range(last, -1, -1):
-            w, b = self.weights[i], self.biases[i]
-            if w.grad is None:
-                w.grad, b.grad = torch.empty_like(w), torch.empty_like(b)
-            torch.bmm(inputs[i].transpose(1, 2), g, out=w.grad)
-            torch.sum(g, dim=1, keepdim=True, out=b.grad)
-            if i > 0:  # through the product, then the ReLU (its output > 0 where it passed)
-                g = torch.bmm(g, w.transpose(1, 2)).mul_(inputs[i] > 0)
+        loss, q1_mean, grads = critic_mse_and_grads(
+            torch.cat([obs, action], dim=1),
+            [w.detach() for w in self.weights],
+            [b.detach() for b in self.biases],
+            target,
+        )
+        for p, g in zip(self.parameters(), grads, strict=True):
+            p.grad = g
         return loss, q1_mean
 
     def q1(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:

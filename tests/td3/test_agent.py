@@ -102,7 +102,7 @@ def test_delayed_actor_and_polyak_targets():
 
 
 def test_actor_loss_leaves_critic_gradients_alone():
-    agent = _agent()
+    agent = _agent(activation="tanh")  # the autograd path; the ReLU path keeps no .grad
     agent.update(_batch())
     # After an actor step the critic's grads are those of the critic loss alone: recompute.
     grads = [p.grad.clone() for p in agent.critic.parameters()]
@@ -209,20 +209,23 @@ def test_hand_written_actor_gradients_equal_autograd():
 
 
 def test_direct_fused_adam_step_equals_optimizer_step():
-    from flightcombat.td3.agent import AdamStep
+    from flightcombat.td3.agent import adam_tensors, supports_direct_adam
+    from flightcombat.td3.relu_update import adam_step
 
     torch.manual_seed(0)
     a, b = TwinCritic(OBS, ACT, (16, 16)), TwinCritic(OBS, ACT, (16, 16))
     b.load_state_dict(a.state_dict())
     opt_a = torch.optim.Adam(a.parameters(), lr=1e-2, fused=True)
     opt_b = torch.optim.Adam(b.parameters(), lr=1e-2, fused=True)
-    step_b = AdamStep(opt_b)
-    assert step_b._direct
+    assert supports_direct_adam(opt_b)
     for _ in range(5):
         obs, act, y = torch.randn(32, OBS), torch.rand(32, ACT), torch.randn(32)
-        for net, step in ((a, opt_a.step), (b, step_b)):
-            net.mse_and_grads(obs, act, y)
-            step()
+        a.mse_and_grads(obs, act, y)
+        opt_a.step()
+        b.mse_and_grads(obs, act, y)
+        params = list(b.parameters())
+        with torch.no_grad():  # state created on the first call, as step() would
+            adam_step([p.detach() for p in params], [p.grad for p in params], adam_tensors(opt_b))
     for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
         torch.testing.assert_close(pa, pb, rtol=0, atol=0)
     sa, sb = opt_a.state_dict()["state"], opt_b.state_dict()["state"]

@@ -1,0 +1,247 @@
+"""The TD3 update of ReLU networks as one function of tensors, run eagerly or compiled.
+
+:class:`~flightcombat.td3.agent.TD3Agent` calls :func:`relu_td3_update` for TD3's own case
+(ReLU actor and critics, fused Adam): the critic step, and on actor steps without a
+behaviour-cloning term the actor step and the Polyak step too. Gradients are written by
+hand, the same numbers as autograd (tests hold them equal), because for these
+three-product-per-layer MLPs the autograd graph's bookkeeping is a measurable share of a
+CPU update.
+
+Run eagerly, every line is a few ATen kernels (Adam is PyTorch's fused kernel). With
+``[td3] compile = true`` the agent passes this function to ``torch.compile``: Inductor turns
+every bias add, ReLU, ReLU backward mask, the target and loss arithmetic, Adam and the
+Polyak lerp into a few fused C++ loops around the matrix products, and its C++ wrapper calls
+them without Python in between. On a small update the per-op dispatch cost, not the
+arithmetic, is what separates a learner from the bare matrix products
+(``benchmarks/td3_speed.py``); compiling removes most of it.
+
+Everything here is pure tensor code with no project imports. Parameter layouts are the
+networks' own: actor weights ``(out, in)`` (``nn.Linear``), critic weights
+``(n_critics, in, out)`` and biases ``(n_critics, 1, out)`` (:class:`TwinCritic`).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+from torch import Tensor
+
+
+class AdamTensors(NamedTuple):
+    """One Adam optimiser's state as tensors, in the order of its parameters."""
+
+    exp_avg: list[Tensor]
+    exp_avg_sq: list[Tensor]
+    step: list[Tensor]
+    lr: float
+    beta1: float
+    beta2: float
+    eps: float
+
+
+class ReluNets(NamedTuple):
+    """Online and target networks' parameters (detached views of the modules' own)."""
+
+    actor_w: list[Tensor]
+    actor_b: list[Tensor]
+    actor_target_w: list[Tensor]
+    actor_target_b: list[Tensor]
+    critic_w: list[Tensor]
+    critic_b: list[Tensor]
+    critic_target_w: list[Tensor]
+    critic_target_b: list[Tensor]
+
+
+class UpdateConstants(NamedTuple):
+    """The fixed settings of every update (the floats are constants of a compiled graph)."""
+
+    gamma: float
+    tau: float
+    target_noise: float
+    target_noise_clip: float
+    obs_dim: int
+    #: Env-unit actions map to the actor's [-1, 1] as (a - bias) / scale.
+    action_bias: Tensor
+    action_scale: Tensor
+
+
+def relu_backward(grad: Tensor, relu_output: Tensor) -> Tensor:
+    """``grad`` where the ReLU passed (its output > 0), else 0: one fused kernel.
+
+    ``grad.mul_(relu_output > 0)`` is three passes over memory (compare, bool-to-float copy,
+    multiply); on a 2-core CPU they cost more than some of the update's matrix products.
+    """
+    return torch.ops.aten.threshold_backward(grad, relu_output, 0.0)
+
+
+def actor_forward(
+    obs: Tensor, weights: list[Tensor], biases: list[Tensor]
+) -> tuple[Tensor, list[Tensor]]:
+    """The actor's ``tanh`` output and the input of every layer (for the backward pass)."""
+    inputs, h = [], obs
+    last = len(weights) - 1
+    for i, (w, b) in enumerate(zip(weights, biases, strict=True)):
+        inputs.append(h)
+        # mm then an in-place bias add (not addmm): compiled, the add fuses with the ReLU.
+        h = torch.mm(h, w.t()).add_(b)
+        h = h.relu_() if i < last else h.tanh_()
+    return h, inputs
+
+
+def critics_forward(
+    x: Tensor, weights: list[Tensor], biases: list[Tensor]
+) -> tuple[Tensor, list[Tensor]]:
+    """All critics on the same rows ``x`` ``(B, in)``: Q ``(n, B)`` and every layer's input."""
+    h = x.expand(weights[0].shape[0], *x.shape)  # a view: every critic reads the same rows
+    inputs = [h]
+    last = len(weights) - 1
+    for i, (w, b) in enumerate(zip(weights, biases, strict=True)):
+        h = torch.bmm(h, w).add_(b)
+        if i < last:
+            h = h.relu_()
+            inputs.append(h)
+    return h.squeeze(-1), inputs
+
+
+def critic_mse_and_grads(
+    x: Tensor, weights: list[Tensor], biases: list[Tensor], target: Tensor
+) -> tuple[Tensor, Tensor, list[Tensor]]:
+    """Sum over critics of ``mean((Q_k - target)^2)``, the first critic's mean Q, and the
+    loss's gradients in the order ``[*weights, *biases]`` (the module's parameter order)."""
+    q, inputs = critics_forward(x, weights, biases)
+    err = q - target  # (n, B)
+    loss = err.square().mean(dim=1).sum()
+    g = (err * (2.0 / err.shape[1])).unsqueeze(-1)  # dLoss/dQ, (n, B, 1)
+    grad_w: list[Tensor] = []
+    grad_b: list[Tensor] = []
+    for i in range(len(weights) - 1, -1, -1):
+        grad_w.insert(0, torch.bmm(inputs[i].transpose(1, 2), g))
+        grad_b.insert(0, g.sum(dim=1, keepdim=True))
+        if i > 0:  # through the product, then the ReLU (its output > 0 where it passed)
+            g = relu_backward(torch.bmm(g, weights[i].transpose(1, 2)), inputs[i])
+    return loss, q[0].mean(), grad_w + grad_b
+
+
+def actor_loss_and_grads(
+    obs: Tensor,
+    actor_w: list[Tensor],
+    actor_b: list[Tensor],
+    critic_w: list[Tensor],
+    critic_b: list[Tensor],
+    obs_dim: int,
+) -> tuple[Tensor, list[Tensor]]:
+    """``-mean(Q1(s, pi(s)))`` and its gradients on the actor, in the order ``w0, b0, w1, ..``
+    (``nn.Sequential``'s). Critic 1's weights only carry the gradient back to the action."""
+    pi, inputs = actor_forward(obs, actor_w, actor_b)
+    ws = [w[0] for w in critic_w]
+    z, c_inputs = torch.cat([obs, pi], dim=1), []
+    for i, w in enumerate(ws):
+        c_inputs.append(z)
+        z = torch.mm(z, w).add_(critic_b[i][0])
+        if i < len(ws) - 1:
+            z = z.relu_()
+    batch = obs.shape[0]
+    # dLoss/dQ = -1/B on every row; back through critic 1 to the action columns.
+    g = torch.full((batch, 1), -1.0 / batch, device=obs.device, dtype=obs.dtype)
+    for i in range(len(ws) - 1, 0, -1):
+        g = relu_backward(torch.mm(g, ws[i].t()), c_inputs[i])
+    g = torch.mm(g, ws[0][obs_dim:].t()) * (1.0 - pi * pi)  # dLoss/dpi through the tanh
+    grads: list[Tensor] = []
+    for i in range(len(actor_w) - 1, -1, -1):
+        grads[:0] = [torch.mm(g.t(), inputs[i]), g.sum(dim=0)]
+        if i > 0:
+            g = relu_backward(torch.mm(g, actor_w[i]), inputs[i])
+    return -z.mean(), grads
+
+
+def adam_step(params: list[Tensor], grads: list[Tensor], opt: AdamTensors) -> None:
+    """One Adam step in place, as ``torch.optim.Adam(fused=True)`` computes it.
+
+    Eagerly it is PyTorch's fused kernel; under ``torch.compile`` the same formula written
+    out, which Inductor fuses (it does not trace the fused kernel's in-place list op).
+    """
+    if not torch.compiler.is_compiling():
+        torch._foreach_add_(opt.step, 1)
+        torch._fused_adam_(
+            params,
+            grads,
+            opt.exp_avg,
+            opt.exp_avg_sq,
+            [],
+            opt.step,
+            lr=opt.lr,
+            beta1=opt.beta1,
+            beta2=opt.beta2,
+            weight_decay=0.0,
+            eps=opt.eps,
+            amsgrad=False,
+            maximize=False,
+            grad_scale=None,
+            found_inf=None,
+        )
+        return
+    for p, g, m, v, step in zip(params, grads, opt.exp_avg, opt.exp_avg_sq, opt.step, strict=True):
+        step.add_(1)
+        m.lerp_(g, 1.0 - opt.beta1)
+        v.mul_(opt.beta2).addcmul_(g, g, value=1.0 - opt.beta2)
+        bias1 = 1.0 - opt.beta1**step
+        bias2_sqrt = (1.0 - opt.beta2**step).sqrt()
+        p.sub_(m * (opt.lr / bias1) / (v.sqrt() / bias2_sqrt + opt.eps))
+
+
+@torch.no_grad()
+def relu_td3_update(
+    nets: ReluNets,
+    critic_opt: AdamTensors,
+    actor_opt: AdamTensors,
+    consts: UpdateConstants,
+    obs: Tensor,
+    next_obs: Tensor,
+    actions: Tensor,
+    rewards: Tensor,
+    terminations: Tensor,
+    noise: Tensor,
+    obs_norm: tuple[Tensor, Tensor, float] | None,
+    actor_step: bool,
+) -> tuple[Tensor, Tensor, Tensor | None]:
+    """One TD3 update; returns ``(critic_loss, mean Q1, actor_loss or None)``.
+
+    ``actions`` are in env units (as the buffers store them); ``noise`` is standard normal
+    of their shape (drawn by the caller from the agent's generator, so eager and compiled
+    runs see one stream);
+    ``obs_norm`` is ``(mean, 1/std, clip)`` or ``None``. With ``actor_step`` the actor is
+    updated through the (just updated) first critic and every target moves by Polyak.
+    """
+    actions = (actions - consts.action_bias) / consts.action_scale  # env units -> [-1, 1]
+    if obs_norm is not None:
+        mean, inv_std, clip = obs_norm
+        obs = ((obs - mean) * inv_std).clamp(-clip, clip)
+        next_obs = ((next_obs - mean) * inv_std).clamp(-clip, clip)
+    # Clipped double-Q target with target-policy smoothing.
+    smoothing = (noise * consts.target_noise).clamp(
+        -consts.target_noise_clip, consts.target_noise_clip
+    )
+    next_pi, _ = actor_forward(next_obs, nets.actor_target_w, nets.actor_target_b)
+    next_actions = (next_pi + smoothing).clamp(-1.0, 1.0)
+    target_q, _ = critics_forward(
+        torch.cat([next_obs, next_actions], dim=1), nets.critic_target_w, nets.critic_target_b
+    )
+    target = rewards + consts.gamma * (1.0 - terminations) * target_q.amin(dim=0)
+    # Loss = MSE(Q1, y) + MSE(Q2, y), as in Fujimoto's code.
+    critic_loss, q_mean, critic_grads = critic_mse_and_grads(
+        torch.cat([obs, actions], dim=1), nets.critic_w, nets.critic_b, target
+    )
+    adam_step([*nets.critic_w, *nets.critic_b], critic_grads, critic_opt)
+    if not actor_step:
+        return critic_loss, q_mean, None
+    actor_loss, actor_grads = actor_loss_and_grads(
+        obs, nets.actor_w, nets.actor_b, nets.critic_w, nets.critic_b, consts.obs_dim
+    )
+    actor_params = [t for wb in zip(nets.actor_w, nets.actor_b, strict=True) for t in wb]
+    adam_step(actor_params, actor_grads, actor_opt)
+    targets = [*nets.actor_target_w, *nets.actor_target_b]
+    targets += [*nets.critic_target_w, *nets.critic_target_b]
+    online = [*nets.actor_w, *nets.actor_b, *nets.critic_w, *nets.critic_b]
+    torch._foreach_lerp_(targets, online, consts.tau)
+    return critic_loss, q_mean, actor_loss

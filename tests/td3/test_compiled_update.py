@@ -1,0 +1,75 @@
+"""``[td3] compile = true``: the torch.compile'd update computes what the eager one does."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+
+from flightcombat.td3 import ReplayBuffer, TD3Agent, TD3Config
+
+OBS, ACT, BATCH = 7, 3, 64
+
+
+def _agent(**cfg) -> TD3Agent:
+    torch.manual_seed(0)
+    config = TD3Config(hidden_sizes=(32, 32), batch_size=BATCH, normalize_obs=True, **cfg)
+    return TD3Agent(OBS, ACT, -2.0, 2.0, config, seed=3)
+
+
+def _buffer() -> ReplayBuffer:
+    rng = np.random.default_rng(0)
+    buf = ReplayBuffer(1000, OBS, ACT, seed=1)
+    n = 1000
+    buf.add(
+        rng.standard_normal((n, OBS)).astype(np.float32),
+        rng.uniform(-2, 2, (n, ACT)).astype(np.float32),
+        rng.standard_normal(n).astype(np.float32),
+        rng.standard_normal((n, OBS)).astype(np.float32),
+        (rng.random(n) < 0.05).astype(np.float32),
+    )
+    return buf
+
+
+def test_compiled_update_matches_the_eager_update_and_compiles_once():
+    graphs = torch._dynamo.utils.counters["stats"]
+    eager, compiled = _agent(), _agent(compile=True)
+    built = graphs["unique_graphs"]
+    obs_stats = np.random.default_rng(5).normal(1.0, 3.0, (100, OBS))
+    for agent in (eager, compiled):
+        agent.normaliser.update(obs_stats)
+    buf = _buffer()
+    for _ in range(8):  # four critic-only and four critic-and-actor updates
+        batch = buf.sample(BATCH)  # column views of one gathered block, as in training
+        m_eager, m_compiled = eager.update(batch), compiled.update(batch)
+        assert m_eager.keys() == m_compiled.keys()
+        for key in m_eager:
+            torch.testing.assert_close(m_compiled[key], m_eager[key], rtol=1e-4, atol=1e-6)
+    for name in ("actor", "critic", "actor_target", "critic_target"):
+        for key, value in getattr(eager, name).state_dict().items():
+            torch.testing.assert_close(
+                getattr(compiled, name).state_dict()[key], value, rtol=1e-4, atol=1e-6
+            )
+    # The graphs built with the agent (critic-only, with actor) served every update: the
+    # buffer's strided column views did not trigger a recompilation.
+    assert built >= 2 and graphs["unique_graphs"] == built
+    # A compiled agent's checkpoint continues in an eager agent (same optimiser state).
+    resumed = _agent()
+    resumed.load_state_dict(copy.deepcopy(compiled.state_dict()))
+    batch = buf.sample(BATCH)
+    torch.testing.assert_close(
+        resumed.update(batch)["critic_loss"],
+        compiled.update(batch)["critic_loss"],
+        rtol=1e-5,
+        atol=1e-7,
+    )
+
+
+@pytest.mark.parametrize(
+    "cfg, named", [({"activation": "tanh"}, "'tanh'"), ({"adam_impl": "foreach"}, "'foreach'")]
+)
+def test_compile_needs_relu_nets_and_fused_adam(cfg, named):
+    with pytest.raises(ValueError, match=rf"\[td3\] compile = true needs .*{named}"):
+        _agent(compile=True, **cfg)
