@@ -59,8 +59,9 @@ RECENT_EPISODES = 100
 CONFIG_NAME = "config.json"
 POLICY_NAME = "policy.pt"
 BEST_POLICY_NAME = "policy_best.pt"
-#: [train] keys that may change when a run is resumed (everything else must match).
-RESUMABLE_CHANGES = frozenset({"total_steps", "progress"})
+#: Keys that may change when a run is resumed (everything else must match): the budget, the
+#: progress bar, and how the update is executed (compiled or not: the same numbers).
+RESUMABLE_CHANGES = {"train": frozenset({"total_steps", "progress"}), "td3": frozenset({"compile"})}
 
 EnvSpec = str | Callable[..., gym.Env] | gym.Env | gym.vector.VectorEnv
 
@@ -285,8 +286,11 @@ class _StopRequest:
         if self.requested:
             raise KeyboardInterrupt
         self.requested = True
-        print(f"\n{signal.Signals(signum).name}: stopping at the end of this episode and writing"
-              " the checkpoint and policy (again to stop now)", file=sys.stderr)
+        print(
+            f"\n{signal.Signals(signum).name}: stopping at the end of this episode and writing"
+            " the checkpoint and policy (again to stop now)",
+            file=sys.stderr,
+        )
 
     def restore(self) -> None:
         for sig, handler in self._previous.items():
@@ -480,7 +484,7 @@ class _Trainer:
         for section, mine, defaults in sections:
             theirs = dict(saved.get(section, {}))
             for key in sorted(set(mine) | set(theirs)):
-                if section == "train" and key in RESUMABLE_CHANGES:
+                if key in RESUMABLE_CHANGES.get(section, ()):
                     continue
                 # A key added since the checkpoint was written, at its default, is no change.
                 if key not in theirs and key in defaults and mine.get(key) == defaults[key]:

@@ -73,3 +73,31 @@ def test_compiled_update_matches_the_eager_update_and_compiles_once():
 def test_compile_needs_relu_nets_and_fused_adam(cfg, named):
     with pytest.raises(ValueError, match=rf"\[td3\] compile = true needs .*{named}"):
         _agent(compile=True, **cfg)
+
+
+def test_a_run_started_eager_resumes_compiled(tmp_path):
+    from flightcombat.td3 import TrainConfig, train
+    from flightcombat.td3.checkpoint import read_checkpoint
+
+    tiny = dict(hidden_sizes=(16, 16), batch_size=32, buffer_size=5000)
+    warm = dict(warmup=200, warmup_unit="steps")
+
+    def tcfg(total: int) -> TrainConfig:
+        return TrainConfig(
+            total_steps=total,
+            validation_every_episodes=0,
+            checkpoint_every_steps=200,
+            progress=False,
+        )
+
+    run = tmp_path / "run"
+    train("Pendulum-v1", TD3Config(**tiny, **warm), run, train_config=tcfg(400))
+    # How the update runs is not part of the run's identity: the resume is accepted.
+    train(
+        "Pendulum-v1",
+        TD3Config(**tiny, **warm, compile=True),
+        run,
+        resume=True,
+        train_config=tcfg(600),
+    )
+    assert read_checkpoint(run / "checkpoint.pt")["counters"]["step"] == 600
