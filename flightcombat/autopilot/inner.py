@@ -191,6 +191,23 @@ class InnerLoops:
                                      and cmd <= c.airspeed.output_min)
         return throttle_action(cmd), (1.0 if self._speedbrake_open else -1.0)
 
+    # -- someone else flew ----------------------------------------------------------------
+    def track(self, state: AircraftState, action: tuple[float, ...]) -> None:
+        """The last step flew ``action`` (the env's 5 axes), not these loops' output: bring
+        every memory that shapes the next output in line with what was flown (bumpless
+        transfer), so that the loops act from the flight as it is. Each PID tracks its
+        actuator; the aileron slew limit starts from the aileron flown, the g onset limit
+        from the g flown, the speedbrake hysteresis from the brake flown. The bank loop's
+        integrator is left alone: it only trims errors under ``bank_integrate_within_rad``
+        and its output (a roll-rate command) is not an actuator."""
+        throttle, speedbrake, elevator, rudder, aileron = (float(a) for a in action)
+        self.airspeed_pid.track(0.5 * (throttle + 1.0))
+        self._speedbrake_open = speedbrake > 0.0
+        self.load_factor_pid.track(-elevator)
+        self.sideslip_pid.track(rudder)
+        self._last_aileron = aileron
+        self.last_load_factor_cmd_g = state.load_factor_g
+
     # -- all together -------------------------------------------------------------------------
     def action(self, state: AircraftState, command: InnerCommand) -> np.ndarray:
         """The env action ``[throttle, speedbrake, elevator, rudder, aileron]``."""

@@ -102,6 +102,16 @@ class AutopilotPilot:
         self._prepare(view)
         return self.fly(view)
 
+    def track(self, view: SeatView) -> None:
+        """Someone else flew this seat's last step (``view.own_last_action``): re-sync the
+        loops' memories (integrators, slew and onset limits) to what was flown, so that the
+        next :meth:`act` is the action this pilot would take *from the flight as it is*.
+        DAgger calls it when the expert labels states a clone flew; before the first
+        :meth:`act` of an episode there is nothing to re-sync."""
+        if self.autopilot is None or self._first_time_s is None:
+            return
+        self.autopilot.inner.track(view.own, view.own_last_action)
+
     # -- for subclasses -------------------------------------------------------------------
     def start(self, view: SeatView) -> None:
         """Called on the first step of an episode, after the loops are reset."""

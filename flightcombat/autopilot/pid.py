@@ -103,6 +103,16 @@ class PID:
         self.last_output = 0.0
         self.saturated = False
 
+    def track(self, output: float) -> None:
+        """Bumpless transfer: the actuator flew ``output`` instead of this loop's last output
+        (someone else had the controls). The integrator moves by the difference, so that
+        the errors of the last step would have given the output flown ("tracking mode",
+        Astrom & Hagglund 2006, sec. 3.5): a loop that merely watched would otherwise wind
+        its integrator up against an error it never acted on."""
+        integral = self.integral + (output - self.last_output)
+        self.integral = min(max(integral, self._i_min), self._i_max)
+        self.last_output = output
+
     def update(self, setpoint: float, measurement: float, *, feedforward: float = 0.0,
                error: float | None = None, measurement_rate: float | None = None,
                integrate: bool = True) -> float:

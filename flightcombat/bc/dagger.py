@@ -8,7 +8,13 @@ added to the dataset and the clone is retrained on the aggregate.
 
 The expert is passed in (anything with the ``Opponent`` protocol that reads the ``SeatView``);
 bc never imports the autopilot. It acts at every step, executed or not, so that a stateful
-expert (PID integrators) follows the states actually flown.
+expert (PID integrators) follows the states actually flown. Watching is not enough for a
+PID expert: its integrators wind up against errors it never acted on (the g loop's reaches
+a full stick in seconds while a clone flies another g), so its labels stop being the
+action it would take from that state (measured: validation loss 0.106 against 0.033 for
+plain cloning). An expert that has a ``track(view)`` method is therefore told, after every
+step the clone flew, to re-sync its memories to the action flown (``view.own_last_action``;
+the autopilot's bumpless transfer) before it labels the next state (``sync_expert``).
 """
 
 from __future__ import annotations
@@ -35,6 +41,9 @@ class DaggerConfig:
     beta_decay: float = 0.5
     #: Start each round from the last clone (faster) instead of from scratch (Ross et al.).
     warm_start: bool = False
+    #: After each step the clone flew, call the expert's ``track(view)`` (if it has one) so
+    #: that it labels from the flight as flown (module doc); False: a pure shadow.
+    sync_expert: bool = True
     seed: int = 10_000
 
     def __post_init__(self) -> None:
@@ -90,9 +99,14 @@ def collect_round(
     seed: int,
     first_episode_id: int,
     engagement: Engagement | None = None,
+    sync_expert: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
-    """Fly ``episodes`` with the beta-mixture; return (obs, expert labels, episode ids, stats)."""
+    """Fly ``episodes`` with the beta-mixture; return (obs, expert labels, episode ids, stats).
+
+    With ``sync_expert``, an expert with a ``track(view)`` method re-syncs to the clone's
+    action after each step the clone flew (module doc)."""
     eng = engagement or Engagement(config)
+    track = getattr(expert, "track", None) if sync_expert else None
     rng = np.random.default_rng(seed)
     names = list(opponents)
     obs, labels, ids = [], [], []
@@ -104,14 +118,18 @@ def collect_round(
         eng.reset(np.random.default_rng(episode_seed), kind=START_KINDS[k % len(START_KINDS)])
         expert.reset(episode_seed)
         opponent.reset(episode_seed + 1)
+        clone_flew = False
         while True:
             o = eng.observation(0)
+            if clone_flew and track is not None:
+                track(eng.views[0])
             label = np.clip(np.asarray(expert.act(o, eng.views[0]), dtype=np.float64), -1, 1)
-            if rng.random() < beta:
-                executed = label
-            else:
+            clone_flew = not rng.random() < beta
+            if clone_flew:
                 executed = clone(o)
                 clone_steps += 1
+            else:
+                executed = label
             obs.append(o)
             labels.append(label)
             ids.append(first_episode_id + k)
@@ -142,15 +160,23 @@ def dagger(
     bc_config: BCConfig | None = None,
     config: DaggerConfig | None = None,
     progress: Callable[[str], None] | None = None,
+    sample_weight_fn: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> DaggerResult:
-    """Plain BC on the demonstrations, then ``config.rounds`` DAgger rounds (module doc)."""
+    """Plain BC on the demonstrations, then ``config.rounds`` DAgger rounds (module doc).
+
+    ``sample_weight_fn(obs) -> weights`` weights each fit's loss (see ``train_bc``), applied
+    to the aggregate dataset of every round.
+    """
     cfg = config or DaggerConfig()
     env_config = env_config or DogfightConfig()
     eng = Engagement(env_config)
     obs = np.asarray(obs, dtype=np.float32)
     actions = np.asarray(actions, dtype=np.float32)
     episode_ids = np.asarray(episode_ids)
-    result = train_bc(obs, actions, episode_ids, bc_config)
+    def weights(o: np.ndarray) -> np.ndarray | None:
+        return sample_weight_fn(o) if sample_weight_fn else None
+
+    result = train_bc(obs, actions, episode_ids, bc_config, sample_weights=weights(obs))
     rounds = [{"round": 0, "labels": len(actions), "val_loss": result.best_val_loss}]
     next_id = int(episode_ids.max()) + 1
     for i in range(1, cfg.rounds + 1):
@@ -165,13 +191,15 @@ def dagger(
             cfg.seed + i,
             next_id,
             eng,
+            sync_expert=cfg.sync_expert,
         )
         next_id += cfg.episodes_per_round
         obs = np.concatenate([obs, o])
         actions = np.concatenate([actions, a])
         episode_ids = np.concatenate([episode_ids, ids])
         init = result.actor if cfg.warm_start else None
-        result = train_bc(obs, actions, episode_ids, bc_config, init_actor=init)
+        result = train_bc(obs, actions, episode_ids, bc_config, init_actor=init,
+                          sample_weights=weights(obs))
         rounds.append(
             {"round": i, **stats, "total_labels": len(actions), "val_loss": result.best_val_loss}
         )

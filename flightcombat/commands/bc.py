@@ -34,6 +34,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--dagger-episodes", type=int, default=10, help="episodes per DAgger round")
     p.add_argument(
+        "--dagger-beta0", type=float, default=0.5,
+        help="share of steps the expert flies in DAgger round 1 (halved each round; default 0.5)",
+    )
+    p.add_argument(
+        "--dagger-warm-start",
+        action="store_true",
+        help="DAgger: each round fine-tunes the last clone instead of fitting from scratch",
+    )
+    p.add_argument(
+        "--no-expert-sync",
+        action="store_true",
+        help="DAgger: the expert labels as a pure shadow, never re-synced to the clone's"
+        " flight (the old behaviour, for comparison)",
+    )
+    p.add_argument(
         "--eval-episodes",
         type=int,
         default=20,
@@ -51,6 +66,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--hidden", default="256,256", help="hidden layer widths (default 256,256)")
     p.add_argument("--epochs", type=int, default=200, help="most epochs (early stopping)")
+    p.add_argument(
+        "--gun-zone-weight",
+        type=float,
+        default=1.0,
+        help="loss weight of states inside gun range and near the boresight (default 1:"
+        " unweighted; needs the extended observation)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run)
 
@@ -66,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     import flightcombat
     from flightcombat.bc.dagger import ClonePilot, DaggerConfig, clone_policy, dagger
     from flightcombat.bc.dataset import load_demos
-    from flightcombat.bc.trainer import BCConfig, train_bc
+    from flightcombat.bc.trainer import BCConfig, gun_zone_weights, train_bc
     from flightcombat.envs import make_opponent
     from flightcombat.jsbsim_env.engagement import DogfightConfig
     from flightcombat.jsbsim_env.evaluation import evaluate_pilot
@@ -80,7 +102,14 @@ def run(args: argparse.Namespace) -> int:
     preset = env_config.observation
     demos.check_compatible(preset, [f.name for f in get_preset(preset)])
     hidden = tuple(int(h) for h in args.hidden.split(","))
-    bc_cfg = BCConfig(hidden_sizes=hidden, max_epochs=args.epochs, seed=args.seed)
+    bc_cfg = BCConfig(hidden_sizes=hidden, max_epochs=args.epochs, seed=args.seed,
+                      gun_zone_weight=args.gun_zone_weight)
+    fields = list(demos.observation_fields)
+    weight_fn = None
+    if bc_cfg.gun_zone_weight != 1.0:
+        def weight_fn(o):
+            return gun_zone_weights(o, fields, bc_cfg.gun_zone_weight)
+        weight_fn(demos.observations[:1])  # a preset without the fields fails here, at once
     print(
         f"{args.demos}: {demos.n_transitions} transitions, {demos.n_episodes} episodes,"
         f" preset {preset!r}"
@@ -109,14 +138,20 @@ def run(args: argparse.Namespace) -> int:
             config=DaggerConfig(
                 rounds=args.dagger_rounds,
                 episodes_per_round=args.dagger_episodes,
+                beta0=args.dagger_beta0,
+                sync_expert=not args.no_expert_sync,
+                warm_start=args.dagger_warm_start,
                 seed=10_000 + args.seed,
             ),
             progress=lambda msg: tqdm.write(msg),
+            sample_weight_fn=weight_fn,
         )
         clone, rounds = result.clone, result.rounds
     else:
+        weights = weight_fn(demos.observations) if weight_fn else None
         clone = train_bc(
-            demos.observations, demos.actions, demos.episode_ids, bc_cfg, progress=on_epoch
+            demos.observations, demos.actions, demos.episode_ids, bc_cfg,
+            sample_weights=weights, progress=on_epoch,
         )
     bar.close()
     train_s = time.perf_counter() - t0
@@ -174,6 +209,7 @@ def run(args: argparse.Namespace) -> int:
         "best_epoch": clone.best_epoch,
         "val_loss": clone.best_val_loss,
         "dagger_rounds": rounds,
+        "dagger_expert_sync": (not args.no_expert_sync) if args.dagger_rounds else None,
         "bc_config": {
             "hidden_sizes": list(hidden),
             "learning_rate": bc_cfg.learning_rate,
@@ -181,6 +217,7 @@ def run(args: argparse.Namespace) -> int:
             "max_epochs": bc_cfg.max_epochs,
             "patience": bc_cfg.patience,
             "val_fraction": bc_cfg.val_fraction,
+            "gun_zone_weight": bc_cfg.gun_zone_weight,
         },
         "closed_loop": {w: t["rows"] for w, t in tables.items()},
         "seed": args.seed,

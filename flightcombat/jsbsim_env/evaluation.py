@@ -8,7 +8,9 @@ seed ``seed + i``, so two pilots evaluated with the same arguments fly the same 
 Per opponent the table gives wins, losses, draws and crashes with 95% Wilson intervals, the
 mean time to a kill, the share of time the pilot spends in the study's advantage zone
 (range 0.1-2 km, AA < 60 deg, ATA < 30 deg), and, when an ``expert`` is given, the mean
-squared error between the pilot's actions and the expert's on the states the pilot visits.
+squared error between the pilot's actions and the expert's on the states the pilot visits
+(an expert with a ``track(view)`` method is re-synced to the pilot's flown action before each
+label, so that a PID expert's integrators do not wind up against a flight it never flew).
 """
 
 from __future__ import annotations
@@ -160,6 +162,8 @@ def evaluate_pilot(
                 # each step, which is exactly the state of the next decision.
                 on_step(e)
                 if not (e.outcome.terminated or e.outcome.truncated):
+                    if e.step_count > 0 and hasattr(expert, "track"):
+                        expert.track(e.views[0])  # the pilot flew the last step, not it
                     obs = e.observation_for(0, expert)
                     stats["label"] = np.asarray(expert.act(obs, e.views[0]), dtype=np.float64)
 

@@ -77,3 +77,26 @@ def test_a_corrupt_demo_file_is_a_one_line_error(tmp_path, capsys):
     assert main(["bc", "--demos", str(bad), "--out", str(tmp_path / "m.pt")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.npz" in err[0]
+
+
+def test_gun_zone_weight_needs_the_extended_preset(demos_file, tmp_path, capsys):
+    argv = ["bc", "--demos", str(demos_file), "--out", str(tmp_path / "m.pt"),
+            "--gun-zone-weight", "10"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "gun_angle" in err[0] and "extended" in err[0]
+
+
+def test_gun_zone_weighted_dagger_with_expert_sync_on_extended_demos(tmp_path):
+    demos = tmp_path / "ext.npz"
+    assert main(["demos", "--episodes", "2", "--duration", "6", "--out", str(demos),
+                 "--observation", "extended", "--noise", "0.2", "--no-progress"]) == 0
+    out = tmp_path / "clone.pt"
+    argv = ["bc", "--demos", str(demos), "--out", str(out), "--epochs", "3", "--hidden", "16",
+            "--gun-zone-weight", "10", "--dagger-rounds", "1", "--dagger-episodes", "1",
+            "--dagger-beta0", "0.8", "--dagger-warm-start", "--eval-episodes", "0"]
+    assert main(argv) == 0
+    card = json.loads((tmp_path / "clone.pt.card.json").read_text())
+    assert card["bc_config"]["gun_zone_weight"] == 10.0
+    assert card["dagger_rounds"][1]["beta"] == 0.8 and card["dagger_expert_sync"] is True
+    assert card["labels"] > card["dataset"]["transitions"]

@@ -58,3 +58,23 @@ def test_bad_config():
         DaggerConfig(beta0=2.0)
     with pytest.raises(ValueError, match="rounds"):
         DaggerConfig(episodes_per_round=0)
+
+
+class _CountingExpert(StraightOpponent):
+    """A straight-and-level expert that counts the re-syncs DAgger asks of it."""
+
+    def __init__(self):
+        super().__init__()
+        self.tracked = 0
+
+    def track(self, view):
+        self.tracked += 1
+
+
+@pytest.mark.parametrize("beta, sync, calls", [(0.0, True, 79), (1.0, True, 0), (0.0, False, 0)])
+def test_expert_is_resynced_after_each_step_the_clone_flew(clone, beta, sync, calls):
+    expert = _CountingExpert()
+    collect_round(clone, expert, {"straight": StraightOpponent()}, 1, beta, ENV, seed=1,
+                  first_episode_id=0, sync_expert=sync)
+    # 80 steps (8 s at 10 Hz): after every clone step but the last, one re-sync.
+    assert expert.tracked == calls

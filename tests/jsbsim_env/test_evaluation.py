@@ -54,3 +54,21 @@ def test_bad_arguments():
         evaluate_pilot(StraightOpponent(), {"s": StraightOpponent()}, 0)
     with pytest.raises(ValueError, match="unknown start geometry"):
         evaluate_pilot(StraightOpponent(), {"s": StraightOpponent()}, 1, starts=["behind"])
+
+
+def test_an_expert_with_track_is_resynced_before_each_label_but_the_first():
+    class TrackingExpert(StraightOpponent):
+        tracked = 0
+
+        def track(self, view):
+            TrackingExpert.tracked += 1
+
+    report = evaluate_pilot(
+        LevelTurnOpponent(),
+        {"straight": StraightOpponent()},
+        2,
+        config=DogfightConfig(max_duration_s=3.0),
+        expert=TrackingExpert(),
+    )
+    # 30 labels per 3 s episode at 10 Hz; the first of each follows no flown step.
+    assert report.rows[0].draws == 2 and TrackingExpert.tracked == 2 * 29
