@@ -12,6 +12,12 @@ the label. The states then include the expert's recoveries from small upsets, wh
 clone otherwise never sees (the DART idea: Laskey et al., "DART: Noise Injection for Robust
 Imitation Learning", CoRL 2017).
 
+With ``clean_gun_zone``, no noise is added while the target is inside the gun zone (inside
+gun range and near the nose, :data:`~flightcombat.bc.trainer.GUN_ZONE_MAX_RANGE_M` and
+``GUN_ZONE_MAX_ANGLE_DEG``): the expert kills within seconds of reaching a gun solution, and
+noise of 0.5 on the stick there leaves the data with recoveries only, never the fine, steady
+tracking that holds the target in a 2 deg cone.
+
 Determinism: the same expert, opponents, seed and config give the same arrays, bit for bit
 (episode seeds, start geometry and noise all come from ``seed``).
 """
@@ -25,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from flightcombat.bc.dataset import FORMAT_NAME, FORMAT_VERSION, DemoDataset, build_dataset
+from flightcombat.bc.trainer import GUN_ZONE_MAX_ANGLE_DEG, GUN_ZONE_MAX_RANGE_M
 from flightcombat.jsbsim_env.actions import ACTION_DIM, ACTION_FIELDS
 from flightcombat.jsbsim_env.dogfight import F16DogfightEnv
 from flightcombat.jsbsim_env.engagement import DogfightConfig
@@ -67,6 +74,7 @@ def collect_demos(
     config: DogfightConfig | dict | None = None,
     seed: int = 0,
     noise_sigma: float = 0.0,
+    clean_gun_zone: bool = False,
     starts: Sequence[str] | None = None,
     expert_name: str | None = None,
     on_step: Callable[[], None] | None = None,
@@ -84,6 +92,7 @@ def collect_demos(
         config: the env's ``DogfightConfig`` (or a dict of its fields).
         seed: seeds every episode's reset and the noise.
         noise_sigma: standard deviation of the noise added to the executed action (>= 0).
+        clean_gun_zone: no noise while the target is in the gun zone (module doc).
         starts: start geometries to cycle through (default: the env draws them).
         expert_name: recorded in the metadata (default: the expert's ``name`` or class).
         on_step / on_episode: progress callbacks (a progress bar, a log line).
@@ -141,7 +150,10 @@ def collect_demos(
             clean = np.clip(clean, -1.0, 1.0)
             executed = clean
             if noise_sigma > 0.0:
-                executed = np.clip(clean + noise_rng.normal(0.0, noise_sigma, ACTION_DIM), -1, 1)
+                # Drawn every step, so that the noise stream does not depend on the zone.
+                noise = noise_rng.normal(0.0, noise_sigma, ACTION_DIM)
+                if not (clean_gun_zone and _in_gun_zone(view)):
+                    executed = np.clip(clean + noise, -1, 1)
             next_obs, reward, term, trunc, info = env.step(executed.astype(np.float32))
             obs_rows.append(obs)
             next_rows.append(next_obs)
@@ -186,8 +198,15 @@ def collect_demos(
         "episode_starts": np.asarray(start_kinds),
     }
     metadata = demo_metadata(env, expert, expert_name, names, seed, noise_sigma, starts)
+    metadata["clean_gun_zone"] = bool(clean_gun_zone)
     metadata.update(extra_metadata or {})
     return build_dataset(arrays, metadata)
+
+
+def _in_gun_zone(view) -> bool:
+    g = view.geometry
+    return (g.range_m <= GUN_ZONE_MAX_RANGE_M
+            and np.degrees(g.gun_angle_rad) <= GUN_ZONE_MAX_ANGLE_DEG)
 
 
 def demo_metadata(env: F16DogfightEnv, expert: Opponent, expert_name: str | None,

@@ -34,6 +34,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--noise", type=float, default=0.0, metavar="SIGMA",
                    help="std of Gaussian noise on the executed action; the clean action is"
                         " recorded (default 0)")
+    p.add_argument("--clean-gun-zone", action="store_true",
+                   help="no noise while the target is inside gun range and within 6 deg of the"
+                        " nose (the expert's fine tracking is recorded as flown)")
     p.add_argument("--seed", type=int, default=0, help="seed of the episodes and the noise")
     p.add_argument("--starts", default=None,
                    help="comma-separated start geometries to cycle (default: drawn by the env)")
@@ -92,7 +95,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         dataset = collect_demos(expert, opponents, args.episodes, config=config, seed=args.seed,
-                                noise_sigma=args.noise, starts=starts, expert_name=args.expert,
+                                noise_sigma=args.noise, clean_gun_zone=args.clean_gun_zone,
+                                starts=starts, expert_name=args.expert,
                                 on_step=lambda: bar.update(1), on_episode=on_episode)
     finally:
         bar.close()

@@ -121,3 +121,27 @@ def test_bad_arguments_are_clear_errors(kwargs, err, match):
             "config": CONFIG, **kwargs}
     with pytest.raises(err, match=match):
         collect_demos(**args)
+
+
+def test_clean_gun_zone_switches_the_noise_off_near_a_gun_solution():
+    """An offensive start puts the target near the nose, inside gun range: there the
+    executed action is the clean one; elsewhere the noise stays (same noise stream)."""
+    from flightcombat.autopilot.maneuvers import PursuitExpert
+    from flightcombat.bc.demos import collect_demos
+    from flightcombat.bc.trainer import gun_zone_weights
+    from flightcombat.jsbsim_env.opponents import StraightOpponent
+
+    cfg = {"max_duration_s": 30.0, "observation": "extended"}
+    kwargs = dict(config=cfg, seed=3, noise_sigma=0.3, starts=["offensive"])
+    noisy = collect_demos(PursuitExpert(), {"straight": StraightOpponent()}, 1, **kwargs)
+    clean = collect_demos(PursuitExpert(), {"straight": StraightOpponent()}, 1,
+                          clean_gun_zone=True, **kwargs)
+    assert clean.metadata["clean_gun_zone"] and not noisy.metadata["clean_gun_zone"]
+    fields = clean.metadata["observation_fields"]
+    zone = gun_zone_weights(clean.observations, fields, 2.0) > 1.0
+    assert zone.any() and (~zone).any()
+    same = np.all(clean.executed_actions == clean.actions, axis=1)
+    np.testing.assert_array_equal(same, zone)
+    # Outside the zone both fly with noise until the first zone entry: identical so far.
+    first = int(np.argmax(zone))
+    np.testing.assert_array_equal(noisy.executed_actions[:first], clean.executed_actions[:first])
