@@ -6,6 +6,10 @@ timeline of the fight and its outcome and writes a replay of it: a rerun recordi
 (``demo.rrd``, open it with ``flightcombat replay`` or ``rerun``) and a Tacview file
 (``demo.acmi``). ``--blue`` / ``--red`` take any opponent name (``autopilot``,
 ``ap_level_turn``, ...) or ``policy:PATH``.
+
+Then the expert of the pipeline, the PID autopilot (``autopilot``), flies against a
+maneuvering opponent (``ap_level_turn``: a sustained 4 g turn), replayed as ``expert.rrd`` /
+``expert.acmi`` (``--no-expert`` skips it).
 """
 
 from __future__ import annotations
@@ -21,6 +25,11 @@ DEMO_RED = f"policy:{MODELS_DIR / 'bc_opponent.pt'}"
 DEMO_START = "offensive"
 DEMO_SEED = 1
 DEMO_OUT = Path("runs") / "demo"
+#: The second engagement: the autopilot expert against a maneuvering opponent.
+EXPERT_BLUE = "autopilot"
+EXPERT_RED = "ap_level_turn"
+EXPERT_START = "neutral"
+EXPERT_SEED = 1
 #: Seconds between two timeline lines.
 TIMELINE_EVERY_S = 10.0
 
@@ -39,6 +48,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=DEMO_OUT,
                    help=f"where demo.rrd and demo.acmi go (default {DEMO_OUT})")
     p.add_argument("--no-replay", action="store_true", help="write no replay files")
+    p.add_argument("--no-expert", action="store_true", help="skip the second engagement (the"
+                   f" autopilot expert vs {EXPERT_RED}, a 4 g turn)")
     p.add_argument("--quiet", action="store_true", help="print the outcome only")
     p.set_defaults(func=run)
 
@@ -49,19 +60,12 @@ def _label(name: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     import math
-    import time
 
-    from flightcombat.envs import make_opponent
     from flightcombat.jsbsim_env.engagement import DogfightConfig
-    from flightcombat.replay import record_episode
 
     config = DogfightConfig() if args.duration is None else DogfightConfig(
         max_duration_s=args.duration)
-    blue, red = make_opponent(args.blue, config), make_opponent(args.red, config)
-    names = (_label(args.blue), _label(args.red))
     every = round(TIMELINE_EVERY_S * config.decision_rate_hz)
-    print(f"JSBSim F-16 1v1: blue {names[0]} vs red {names[1]}, {args.start} start,"
-          f" seed {args.seed}")
 
     def timeline(eng) -> None:
         if args.quiet or eng.step_count % every:
@@ -72,17 +76,34 @@ def run(args: argparse.Namespace) -> int:
               f" {math.degrees(v.geometry.aa_rad):5.1f} deg  blue {v.own.load_factor_g:4.1f} g"
               f"  health blue {v.own_health:.2f} red {v.target_health:.2f}")
 
+    _fly(args, config, args.blue, args.red, args.start, args.seed, "demo", timeline)
+    if not args.no_expert:
+        print()
+        _fly(args, config, EXPERT_BLUE, EXPERT_RED, EXPERT_START, EXPERT_SEED, "expert", None)
+    return 0
+
+
+def _fly(args: argparse.Namespace, config, blue_name: str, red_name: str, start: str,
+         seed: int, stem: str, on_step) -> None:
+    """One engagement: print its outcome and write ``<stem>.rrd`` / ``<stem>.acmi``."""
+    import time
+
+    from flightcombat.envs import make_opponent
+    from flightcombat.replay import record_episode
+
+    blue, red = make_opponent(blue_name, config), make_opponent(red_name, config)
+    names = (_label(blue_name), _label(red_name))
+    print(f"JSBSim F-16 1v1: blue {names[0]} vs red {names[1]}, {start} start, seed {seed}")
     rrd = acmi = None
     if not args.no_replay:
         args.out.mkdir(parents=True, exist_ok=True)
-        rrd, acmi = args.out / "demo.rrd", args.out / "demo.acmi"
+        rrd, acmi = args.out / f"{stem}.rrd", args.out / f"{stem}.acmi"
     t0 = time.perf_counter()
-    result, _ = record_episode(blue, red, config, seed=args.seed, start=args.start, rrd=rrd,
-                               acmi=acmi, pilots=names, on_step=timeline)
+    result, _ = record_episode(blue, red, config, seed=seed, start=start, rrd=rrd, acmi=acmi,
+                               pilots=names, on_step=on_step)
     wall_s = time.perf_counter() - t0
     print(f"  {result.summary()}")
     print(f"  simulated {result.duration_s:.0f} s in {wall_s:.1f} s of wall time, replay"
           f" files included ({result.duration_s / wall_s:.0f}x real time)")
     if rrd is not None:
         print(f"  replay: {rrd} (flightcombat replay {rrd}), Tacview: {acmi}")
-    return 0

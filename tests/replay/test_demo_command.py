@@ -22,6 +22,16 @@ def test_the_shipped_agent_flies_the_shipped_clone_and_the_replay_reads_back(tmp
                if c.entity_path == "/world/aircraft/blue" and not c.is_static)
     frames = acmi.read_text().count("\n#")
     assert rows == frames and 2 <= frames <= 81  # one per decision step, reset included
+    # Then the expert against the maneuvering opponent, with its own replay.
+    assert "blue autopilot vs red ap_level_turn" in out
+    assert (tmp_path / "expert.rrd").stat().st_size > 0
+    assert (tmp_path / "expert.acmi").read_text().startswith("FileType=text/acmi")
+
+
+def test_the_demo_expert_kills_the_turning_opponent(capsys):
+    assert main(["demo", "--no-replay", "--quiet"]) == 0
+    expert_part = capsys.readouterr().out.split("blue autopilot vs red ap_level_turn")[1]
+    assert "blue wins (killed)" in expert_part
 
 
 def test_demo_rejects_an_unknown_pilot(tmp_path, capsys):
