@@ -32,13 +32,18 @@ from flightcombat.td3.networks import (
     ObsNormaliser,
     TwinCritic,
     check_state_dict_shapes,
+    flatten_parameters,
+    parameter_shapes,
 )
 from flightcombat.td3.relu_update import (
-    AdamTensors,
-    ReluNets,
+    FlatAdam,
+    FlatNets,
     UpdateConstants,
+    actor_layers,
     actor_loss_and_grads,
     adam_step,
+    concat,
+    critic_layers,
     relu_td3_update,
 )
 
@@ -55,40 +60,46 @@ def make_adam(
     return torch.optim.Adam(params, lr=lr, foreach=impl == "foreach")
 
 
-def adam_tensors(optimizer: torch.optim.Adam) -> AdamTensors:
-    """A fused Adam's parameters and state as tensor lists, creating the state if missing.
+def flat_adam(optimizer: torch.optim.Adam, flat: torch.Tensor) -> FlatAdam:
+    """A fused Adam's state as flat buffers laid out like ``flat`` (its parameters' buffer).
 
     ``torch.optim.Adam.step`` spends ~180 us per call in Python bookkeeping on these CPUs
     (measured: 295 us per step against 116 us for the kernel on a 256x256 critic), a few
     percent of a TD3 update, so the agent calls the kernel itself
-    (:func:`~flightcombat.td3.relu_update.adam_step`) on the optimiser's own state tensors,
-    and its ``state_dict`` stays right. A fresh optimiser's state is created here as its
-    first ``step()`` would create it (zero moments, a float32 step counter on the device).
+    (:func:`~flightcombat.td3.relu_update.adam_step`) on one flat buffer. The optimiser's
+    per-parameter state becomes views of these buffers (values kept; a fresh optimiser's
+    state is created as its first ``step()`` would: zero moments, a float32 step on the
+    device), so its ``state_dict`` stays right. Its parameters must be ``flat``'s views, in
+    order (``flatten_parameters``). Call again after ``optimizer.load_state_dict``.
     """
     (group,) = optimizer.param_groups
-    params = group["params"]
-    for p in params:
-        if not optimizer.state[p]:
-            optimizer.state[p] = {
-                "step": torch.zeros((), dtype=torch.float32, device=p.device),
-                "exp_avg": torch.zeros_like(p, memory_format=torch.preserve_format),
-                "exp_avg_sq": torch.zeros_like(p, memory_format=torch.preserve_format),
-            }
-    states = [optimizer.state[p] for p in params]
+    exp_avg, exp_avg_sq = torch.zeros_like(flat), torch.zeros_like(flat)
+    step = torch.zeros((), dtype=torch.float32, device=flat.device)
+    start = 0
+    for p in group["params"]:
+        n = p.numel()
+        if p.data_ptr() != flat[start:].data_ptr():
+            raise ValueError("flat_adam: the optimiser's parameters are not views of the buffer")
+        state = optimizer.state[p]
+        if state:
+            exp_avg[start : start + n].copy_(state["exp_avg"].reshape(-1))
+            exp_avg_sq[start : start + n].copy_(state["exp_avg_sq"].reshape(-1))
+            step.copy_(state["step"])  # the same count for every parameter
+        optimizer.state[p] = {
+            "step": step,
+            "exp_avg": exp_avg[start : start + n].view_as(p),
+            "exp_avg_sq": exp_avg_sq[start : start + n].view_as(p),
+        }
+        start += n
     beta1, beta2 = group["betas"]
-    return AdamTensors(
-        [st["exp_avg"] for st in states],
-        [st["exp_avg_sq"] for st in states],
-        [st["step"] for st in states],
-        float(group["lr"]),
-        float(beta1),
-        float(beta2),
+    return FlatAdam(
+        exp_avg, exp_avg_sq, step, float(group["lr"]), float(beta1), float(beta2),
         float(group["eps"]),
     )
 
 
 def supports_direct_adam(optimizer: torch.optim.Adam) -> bool:
-    """Whether :func:`adam_tensors` + ``adam_step`` do exactly what ``optimizer.step()`` does."""
+    """Whether :func:`flat_adam` + ``adam_step`` do exactly what ``optimizer.step()`` does."""
     group = optimizer.param_groups[0]
     return (
         len(optimizer.param_groups) == 1
@@ -111,7 +122,7 @@ def compile_update(agent: TD3Agent) -> Callable[..., Any]:
     """
     options = {"cpp_wrapper": True} if agent.device.type == "cpu" else None
     fn = torch.compile(relu_td3_update, fullgraph=True, dynamic=False, options=options)
-    nets = ReluNets(*([t.clone() for t in group] for group in agent._nets()))
+    nets = FlatNets(*(t.clone() for t in agent._flat))
     # A batch in the layout every buffer samples (column views of one block of rows), so the
     # first real batch finds its graph: a different layout would compile again.
     n, o, a = agent.config.batch_size, agent.obs_dim, agent.act_dim
@@ -125,8 +136,8 @@ def compile_update(agent: TD3Agent) -> Callable[..., Any]:
         for actor_step in (False, True):
             fn(
                 nets,
-                _clone_adam(adam_tensors(agent.critic_opt)),
-                _clone_adam(adam_tensors(agent.actor_opt)),
+                _clone_adam(agent._critic_adam),
+                _clone_adam(agent._actor_adam),
                 agent._consts,
                 example.obs,
                 example.next_obs,
@@ -136,6 +147,7 @@ def compile_update(agent: TD3Agent) -> Callable[..., Any]:
                 torch.zeros(n, a, device=agent.device),
                 norm,
                 actor_step,
+                None,  # as update() calls it: the guards check the number of arguments
             )
     except Exception as exc:  # torch raises many kinds (BackendCompilerFailed, OSError...)
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
@@ -147,11 +159,10 @@ def compile_update(agent: TD3Agent) -> Callable[..., Any]:
     return fn
 
 
-def _clone_adam(state: AdamTensors) -> AdamTensors:
+def _clone_adam(state: FlatAdam) -> FlatAdam:
     return state._replace(
-        exp_avg=[t.clone() for t in state.exp_avg],
-        exp_avg_sq=[t.clone() for t in state.exp_avg_sq],
-        step=[t.clone() for t in state.step],
+        exp_avg=state.exp_avg.clone(), exp_avg_sq=state.exp_avg_sq.clone(),
+        step=state.step.clone(),
     )
 
 
@@ -190,15 +201,17 @@ class TD3Agent:
         )
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        # Each network's parameters become views of one flat buffer: Adam and the Polyak
+        # step are then one loop each (the modules and their state_dicts see no difference).
+        self._flat = FlatNets(
+            *(flatten_parameters(getattr(self, name)) for name in FlatNets._fields)
+        )
         self.actor_opt = make_adam(
             list(self.actor.parameters()), cfg.actor_lr, cfg.adam_impl, self.device
         )
         self.critic_opt = make_adam(
             list(self.critic.parameters()), cfg.critic_lr, cfg.adam_impl, self.device
         )
-        # One foreach lerp updates every target parameter.
-        self._online_params = [*self.actor.parameters(), *self.critic.parameters()]
-        self._target_params = [*self.actor_target.parameters(), *self.critic_target.parameters()]
         self.action_scale = self.actor.action_scale
         self.action_bias = self.actor.action_bias
         self._scale_np = self.action_scale.cpu().numpy()
@@ -210,8 +223,6 @@ class TD3Agent:
         self.rng = np.random.default_rng(seed)
         self.torch_gen = torch.Generator(device=self.device)
         self.torch_gen.manual_seed(int(np.random.default_rng(seed).integers(2**62)))
-        self._nets_cache: ReluNets | None = None
-        self._adam_cache: tuple[AdamTensors, AdamTensors] | None = None
         #: Critic updates done so far; the actor updates when it is a multiple of policy_delay.
         self.n_updates = 0
         # TD3's own case (ReLU nets, fused Adam) runs relu_td3_update: hand-written gradients
@@ -226,7 +237,17 @@ class TD3Agent:
                 f"{'available' if self.actor_opt.param_groups[0].get('fused') else 'unavailable'}"
                 f" on {self.device})"
             )
+        if self._fast:
+            self._critic_adam = flat_adam(self.critic_opt, self._flat.critic)
+            self._actor_adam = flat_adam(self.actor_opt, self._flat.actor)
+            # The eager update writes its gradients straight into these (flat, like Adam's).
+            self._grad_buffers = (
+                torch.empty_like(self._flat.critic),
+                torch.empty_like(self._flat.actor),
+            )
         self._consts = UpdateConstants(
+            parameter_shapes(self.actor),
+            parameter_shapes(self.critic),
             cfg.gamma,
             cfg.tau,
             cfg.target_noise,
@@ -238,30 +259,6 @@ class TD3Agent:
         self._update_fn = relu_td3_update
         if cfg.compile:
             self._update_fn = compile_update(self)
-
-    def _nets(self) -> ReluNets:
-        """Detached views of every network's parameters (in place updates reach the modules).
-
-        Built once: the modules' parameters are only ever updated in place (optimisers,
-        Polyak, ``load_state_dict``), so the views stay theirs.
-        """
-        if self._nets_cache is not None:
-            return self._nets_cache
-
-        def linears(actor: Actor) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
-            layers = [m for m in actor.net if isinstance(m, torch.nn.Linear)]
-            return [m.weight.detach() for m in layers], [m.bias.detach() for m in layers]
-
-        def stacked(critic: TwinCritic) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
-            return [w.detach() for w in critic.weights], [b.detach() for b in critic.biases]
-
-        self._nets_cache = ReluNets(
-            *linears(self.actor),
-            *linears(self.actor_target),
-            *stacked(self.critic),
-            *stacked(self.critic_target),
-        )
-        return self._nets_cache
 
     # ----------------------------------------------------------------------------------------
     @classmethod
@@ -339,11 +336,10 @@ class TD3Agent:
         # A q_filter term annealed to 0 is plain TD3: take the cheaper by-hand step.
         plain = cfg.bc == "none" or (cfg.bc == "q_filter" and bc_weight == 0.0)
         if self._fast:
-            critic_adam, actor_adam = self._adams()
             critic_loss, q_mean, actor_loss = self._update_fn(
-                self._nets(),
-                critic_adam,
-                actor_adam,
+                self._flat,
+                self._critic_adam,
+                self._actor_adam,
                 self._consts,
                 batch.obs,
                 batch.next_obs,
@@ -353,6 +349,7 @@ class TD3Agent:
                 noise,
                 self._norm_params(),
                 actor_due and plain,
+                None if cfg.compile else self._grad_buffers,
             )
         else:
             critic_loss, q_mean = self._autograd_critic_step(batch, noise)
@@ -364,7 +361,11 @@ class TD3Agent:
                 obs, self._unit_actions(batch), batch.is_demo, metrics, bc_weight
             )
             with torch.no_grad():
-                torch._foreach_lerp_(self._target_params, self._online_params, cfg.tau)
+                torch._foreach_lerp_(
+                    [self._flat.actor_target, self._flat.critic_target],
+                    [self._flat.actor, self._flat.critic],
+                    cfg.tau,
+                )
         if actor_loss is not None:
             metrics["actor_loss"] = actor_loss.detach()
         self.n_updates += 1
@@ -373,12 +374,6 @@ class TD3Agent:
     def _unit_actions(self, batch: Batch) -> torch.Tensor:
         """The batch's actions mapped from env units to the actor's ``[-1, 1]``."""
         return (batch.actions - self.action_bias) / self.action_scale
-
-    def _adams(self) -> tuple[AdamTensors, AdamTensors]:
-        """The critic's and the actor's Adam state tensors (rebound after a state load)."""
-        if self._adam_cache is None:
-            self._adam_cache = (adam_tensors(self.critic_opt), adam_tensors(self.actor_opt))
-        return self._adam_cache
 
     def _norm_params(self) -> tuple[torch.Tensor, torch.Tensor, float] | None:
         """``(mean, 1/std, clip)`` of the observation normaliser, or ``None``."""
@@ -439,12 +434,8 @@ class TD3Agent:
         actor_loss.backward()
         if self._fast:
             with torch.no_grad():
-                params = list(self.actor.parameters())
-                adam_step(
-                    [p.detach() for p in params],
-                    [p.grad for p in params],
-                    self._adams()[1],
-                )
+                grads = concat([p.grad for p in self.actor.parameters()])
+                adam_step(self._flat.actor, grads, self._actor_adam)
         else:
             self.actor_opt.step()
         return actor_loss
@@ -455,10 +446,9 @@ class TD3Agent:
 
         The hand-written pass the fast update uses (ReLU nets), for tests and inspection.
         """
-        nets = self._nets()
-        loss, grads = actor_loss_and_grads(
-            obs, nets.actor_w, nets.actor_b, nets.critic_w, nets.critic_b, self.obs_dim
-        )
+        actor_w, actor_b = actor_layers(self._flat.actor, self._consts.actor_shapes)
+        critic_w, critic_b = critic_layers(self._flat.critic, self._consts.critic_shapes)
+        loss, grads = actor_loss_and_grads(obs, actor_w, actor_b, critic_w, critic_b, self.obs_dim)
         for p, g in zip(self.actor.parameters(), grads, strict=True):
             p.grad = g
         return loss
@@ -562,7 +552,9 @@ class TD3Agent:
             getattr(self, name).load_state_dict(state[name])
         self.actor_opt.load_state_dict(state["actor_opt"])
         self.critic_opt.load_state_dict(state["critic_opt"])
-        self._adam_cache = None  # the optimisers hold new state tensors
+        if self._fast:  # the optimisers now hold new state tensors: back into the buffers
+            self._critic_adam = flat_adam(self.critic_opt, self._flat.critic)
+            self._actor_adam = flat_adam(self.actor_opt, self._flat.actor)
         self.n_updates = int(state["n_updates"])
         self.rng.bit_generator.state = state["rng"]
         self.torch_gen.set_state(state["torch_gen"])

@@ -37,6 +37,32 @@ ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh, "el
 _FUNCTIONAL = {"relu": torch.relu, "tanh": torch.tanh, "elu": nn.functional.elu}
 
 
+def flatten_parameters(module: nn.Module) -> torch.Tensor:
+    """Move ``module``'s parameters into one flat buffer and make them views of it.
+
+    The parameters stay the same ``nn.Parameter`` objects (optimisers and ``state_dict``
+    see no difference; ``load_state_dict`` copies into the views), in the order of
+    ``module.parameters()``. Returns the buffer: an update can then run Adam or a Polyak
+    step as one loop over it (``flightcombat.td3.relu_update``).
+    """
+    params = list(module.parameters())
+    flat = torch.empty(
+        sum(p.numel() for p in params), dtype=params[0].dtype, device=params[0].device
+    )
+    start = 0
+    for p in params:
+        n = p.numel()
+        flat[start : start + n].copy_(p.detach().reshape(-1))
+        p.data = flat[start : start + n].view_as(p)
+        start += n
+    return flat
+
+
+def parameter_shapes(module: nn.Module) -> tuple[tuple[int, ...], ...]:
+    """The shapes of ``module.parameters()``, in order (the layout of its flat buffer)."""
+    return tuple(tuple(p.shape) for p in module.parameters())
+
+
 class PolicyFileError(ValueError):
     """A policy file is missing, corrupt or does not match what was asked for."""
 

@@ -208,27 +208,35 @@ def test_hand_written_actor_gradients_equal_autograd():
     assert all(p.grad is None or not p.grad.eq(123.0).any() for p in agent.critic.parameters())
 
 
-def test_direct_fused_adam_step_equals_optimizer_step():
-    from flightcombat.td3.agent import adam_tensors, supports_direct_adam
-    from flightcombat.td3.relu_update import adam_step
+def test_direct_fused_adam_step_on_a_flat_buffer_equals_optimizer_step():
+    from flightcombat.td3.agent import flat_adam, supports_direct_adam
+    from flightcombat.td3.networks import flatten_parameters
+    from flightcombat.td3.relu_update import adam_step, concat
 
     torch.manual_seed(0)
     a, b = TwinCritic(OBS, ACT, (16, 16)), TwinCritic(OBS, ACT, (16, 16))
     b.load_state_dict(a.state_dict())
+    flat_b = flatten_parameters(b)
+    torch.testing.assert_close(b.state_dict()["weights.1"], a.state_dict()["weights.1"])
     opt_a = torch.optim.Adam(a.parameters(), lr=1e-2, fused=True)
     opt_b = torch.optim.Adam(b.parameters(), lr=1e-2, fused=True)
     assert supports_direct_adam(opt_b)
+    state_b = flat_adam(opt_b, flat_b)
     for _ in range(5):
         obs, act, y = torch.randn(32, OBS), torch.rand(32, ACT), torch.randn(32)
         a.mse_and_grads(obs, act, y)
         opt_a.step()
         b.mse_and_grads(obs, act, y)
-        params = list(b.parameters())
-        with torch.no_grad():  # state created on the first call, as step() would
-            adam_step([p.detach() for p in params], [p.grad for p in params], adam_tensors(opt_b))
+        with torch.no_grad():
+            adam_step(flat_b, concat([p.grad for p in b.parameters()]), state_b)
     for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
         torch.testing.assert_close(pa, pb, rtol=0, atol=0)
     sa, sb = opt_a.state_dict()["state"], opt_b.state_dict()["state"]
     for k in sa:
         assert float(sa[k]["step"]) == float(sb[k]["step"]) == 5
         torch.testing.assert_close(sa[k]["exp_avg_sq"], sb[k]["exp_avg_sq"], rtol=0, atol=0)
+    # A state loaded into the optimiser goes back into the flat buffers, values kept.
+    opt_b.load_state_dict(opt_a.state_dict())
+    state_b = flat_adam(opt_b, flat_b)
+    torch.testing.assert_close(state_b.exp_avg, concat([sa[k]["exp_avg"] for k in sorted(sa)]))
+    assert float(state_b.step) == 5
