@@ -73,6 +73,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="loss weight of states inside gun range and near the boresight (default 1:"
         " unweighted; needs the extended observation)",
     )
+    p.add_argument(
+        "--gun-zone-angle-deg",
+        type=float,
+        default=None,
+        help="the gun zone's angle off the nose (default 6: the autopilot's fine tracking)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run)
 
@@ -88,7 +94,12 @@ def run(args: argparse.Namespace) -> int:
     import flightcombat
     from flightcombat.bc.dagger import ClonePilot, DaggerConfig, clone_policy, dagger
     from flightcombat.bc.dataset import load_demos
-    from flightcombat.bc.trainer import BCConfig, gun_zone_weights, train_bc
+    from flightcombat.bc.trainer import (
+        GUN_ZONE_MAX_ANGLE_DEG,
+        BCConfig,
+        gun_zone_weights,
+        train_bc,
+    )
     from flightcombat.envs import make_opponent
     from flightcombat.jsbsim_env.engagement import DogfightConfig
     from flightcombat.jsbsim_env.evaluation import evaluate_pilot
@@ -105,10 +116,15 @@ def run(args: argparse.Namespace) -> int:
     bc_cfg = BCConfig(hidden_sizes=hidden, max_epochs=args.epochs, seed=args.seed,
                       gun_zone_weight=args.gun_zone_weight)
     fields = list(demos.observation_fields)
+    zone_angle_deg = (GUN_ZONE_MAX_ANGLE_DEG if args.gun_zone_angle_deg is None
+                      else args.gun_zone_angle_deg)
+    if not 0.0 < zone_angle_deg <= 180.0:
+        raise ValueError(f"--gun-zone-angle-deg {zone_angle_deg}: need (0, 180] degrees")
     weight_fn = None
     if bc_cfg.gun_zone_weight != 1.0:
         def weight_fn(o):
-            return gun_zone_weights(o, fields, bc_cfg.gun_zone_weight)
+            return gun_zone_weights(o, fields, bc_cfg.gun_zone_weight,
+                                    max_angle_deg=zone_angle_deg)
         weight_fn(demos.observations[:1])  # a preset without the fields fails here, at once
     print(
         f"{args.demos}: {demos.n_transitions} transitions, {demos.n_episodes} episodes,"
@@ -218,6 +234,7 @@ def run(args: argparse.Namespace) -> int:
             "patience": bc_cfg.patience,
             "val_fraction": bc_cfg.val_fraction,
             "gun_zone_weight": bc_cfg.gun_zone_weight,
+            "gun_zone_angle_deg": zone_angle_deg,
         },
         "closed_loop": {w: t["rows"] for w, t in tables.items()},
         "seed": args.seed,

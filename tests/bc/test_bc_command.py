@@ -93,10 +93,12 @@ def test_gun_zone_weighted_dagger_with_expert_sync_on_extended_demos(tmp_path):
                  "--observation", "extended", "--noise", "0.2", "--no-progress"]) == 0
     out = tmp_path / "clone.pt"
     argv = ["bc", "--demos", str(demos), "--out", str(out), "--epochs", "3", "--hidden", "16",
-            "--gun-zone-weight", "10", "--dagger-rounds", "1", "--dagger-episodes", "1",
-            "--dagger-beta0", "0.8", "--dagger-warm-start", "--eval-episodes", "0"]
+            "--gun-zone-weight", "10", "--gun-zone-angle-deg", "20", "--dagger-rounds", "1",
+            "--dagger-episodes", "1", "--dagger-beta0", "0.8", "--dagger-warm-start",
+            "--eval-episodes", "0"]
     assert main(argv) == 0
     card = json.loads((tmp_path / "clone.pt.card.json").read_text())
     assert card["bc_config"]["gun_zone_weight"] == 10.0
+    assert card["bc_config"]["gun_zone_angle_deg"] == 20.0
     assert card["dagger_rounds"][1]["beta"] == 0.8 and card["dagger_expert_sync"] is True
     assert card["labels"] > card["dataset"]["transitions"]
