@@ -91,7 +91,7 @@ def test_the_shipped_bc_opponent_loads_and_flies():
     path = Path(__file__).resolve().parents[2] / "models" / "bc_opponent.pt"
     env = gym.make("flightcombat/F16Dogfight-v0", opponent=f"policy:{path}", max_duration_s=5.0)
     assert isinstance(env.unwrapped.opponent, PolicyOpponent)
-    assert env.unwrapped.opponent.policy.metadata["kind"] == "bc"
+    assert env.unwrapped.opponent.policy.metadata["kind"] in ("bc", "dagger")  # a clone
     env.reset(seed=0)
     for _ in range(20):
         _, _, terminated, truncated, _ = env.step(np.zeros(5, dtype=np.float32))
