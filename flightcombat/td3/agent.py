@@ -9,10 +9,13 @@ them so, and the target and exploration noise are fractions of the action half-r
 is what Fujimoto's constants mean for ``max_action = 1``. Buffers store env-unit actions;
 :meth:`TD3Agent.update` maps them back.
 
-Speed (CPU first): both critics are one batched module, Adam is fused, the Polyak step is one
-``foreach`` lerp over all parameters, the actor loss goes through the first critic with
-detached weights (no critic weight gradients), and :meth:`TD3Agent.update` returns its
-metrics as device tensors, so it never waits on the device (no ``.item()``).
+Speed (CPU first): both critics are one batched module; each network's parameters (and each
+Adam state) live in one flat buffer, so Adam and the Polyak step are one kernel each; TD3's
+own case (ReLU nets, fused Adam) runs :func:`~flightcombat.td3.relu_update.relu_td3_update`
+with hand-written gradients, eagerly or, with ``[td3] compile = true``, compiled by
+``torch.compile``; the actor loss goes through the first critic with detached weights (no
+critic weight gradients), and :meth:`TD3Agent.update` returns its metrics as device tensors,
+so it never waits on the device (no ``.item()``).
 """
 
 from __future__ import annotations
