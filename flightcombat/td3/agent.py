@@ -48,6 +48,7 @@ from flightcombat.td3.relu_update import (
     concat,
     critic_layers,
     relu_td3_update,
+    split,
 )
 
 
@@ -78,22 +79,18 @@ def flat_adam(optimizer: torch.optim.Adam, flat: torch.Tensor) -> FlatAdam:
     (group,) = optimizer.param_groups
     exp_avg, exp_avg_sq = torch.zeros_like(flat), torch.zeros_like(flat)
     step = torch.zeros((), dtype=torch.float32, device=flat.device)
-    start = 0
-    for p in group["params"]:
-        n = p.numel()
-        if p.data_ptr() != flat[start:].data_ptr():
+    params = group["params"]
+    shapes = tuple(tuple(p.shape) for p in params)
+    views = (split(t, shapes) for t in (flat, exp_avg, exp_avg_sq))
+    for p, p_view, m, v in zip(params, *views, strict=True):
+        if p.data_ptr() != p_view.data_ptr():
             raise ValueError("flat_adam: the optimiser's parameters are not views of the buffer")
         state = optimizer.state[p]
         if state:
-            exp_avg[start : start + n].copy_(state["exp_avg"].reshape(-1))
-            exp_avg_sq[start : start + n].copy_(state["exp_avg_sq"].reshape(-1))
+            m.copy_(state["exp_avg"])
+            v.copy_(state["exp_avg_sq"])
             step.copy_(state["step"])  # the same count for every parameter
-        optimizer.state[p] = {
-            "step": step,
-            "exp_avg": exp_avg[start : start + n].view_as(p),
-            "exp_avg_sq": exp_avg_sq[start : start + n].view_as(p),
-        }
-        start += n
+        optimizer.state[p] = {"step": step, "exp_avg": m, "exp_avg_sq": v}
     beta1, beta2 = group["betas"]
     return FlatAdam(
         exp_avg, exp_avg_sq, step, float(group["lr"]), float(beta1), float(beta2),

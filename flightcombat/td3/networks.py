@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from flightcombat.td3.relu_update import critic_mse_and_grads
+from flightcombat.td3.relu_update import critic_mse_and_grads, split
 
 #: Format tag written into every policy file; load_policy refuses anything else.
 POLICY_FORMAT = "flightcombat.td3.policy"
@@ -49,12 +49,9 @@ def flatten_parameters(module: nn.Module) -> torch.Tensor:
     flat = torch.empty(
         sum(p.numel() for p in params), dtype=params[0].dtype, device=params[0].device
     )
-    start = 0
-    for p in params:
-        n = p.numel()
-        flat[start : start + n].copy_(p.detach().reshape(-1))
-        p.data = flat[start : start + n].view_as(p)
-        start += n
+    for p, view in zip(params, split(flat, parameter_shapes(module)), strict=True):
+        view.copy_(p.detach())
+        p.data = view
     return flat
 
 
