@@ -5,7 +5,9 @@ and action sizes, and thread count, in short interleaved rounds. These machines 
 the best round of each (timeit's advice: other jobs only ever add time) is the headline
 figure, the median is shown beside it.
 
-* **flightcombat**: ``ReplayBuffer.sample`` + ``TD3Agent.update`` (and update alone), eager
+* **flightcombat**: a batch drawn as the trainers draw it (``BatchSampler``: a uniform
+  ``ReplayBuffer`` sample into one preallocated batch) + ``TD3Agent.update`` (and the update
+  alone, on one fixed batch), eager
   (the default) and with ``[td3] compile = true`` (``torch.compile``; its 20-30 s of
   compilation happen before timing, as they do before training; ``--no-compile`` skips it);
 * **SB3**: ``TD3.train(gradient_steps=N)``, which samples its own buffer and updates
@@ -38,7 +40,7 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from flightcombat.td3 import ReplayBuffer, TD3Agent, TD3Config  # noqa: E402
+from flightcombat.td3 import BatchSampler, ReplayBuffer, TD3Agent, TD3Config  # noqa: E402
 from flightcombat.td3.trainer import default_torch_threads  # noqa: E402
 
 #: Targets from issue 3: at least this many times SB3's rate, and within this factor of the floor.
@@ -87,10 +89,11 @@ def make_ours(
     buf = ReplayBuffer(len(data["obs"]), obs_dim, act_dim, seed=0)
     buf.add(data["obs"], data["actions"], data["rewards"], data["next_obs"], data["dones"])
     fixed = buf.sample(batch)
+    sample = BatchSampler(buf, batch)
 
     def sample_and_update(n: int) -> None:
         for _ in range(n):
-            agent.update(buf.sample(batch))
+            agent.update(sample())
 
     def update_only(n: int) -> None:
         for _ in range(n):

@@ -160,6 +160,7 @@ class SelfPlayTrainer:
                  run_dir: str | os.PathLike[str], resume: bool = False, device: str = "cpu",
                  env_kwargs: Mapping[str, Any] | None = None) -> None:
         from flightcombat.td3 import ReplayBuffer, TD3Agent
+        from flightcombat.td3.buffers import BatchSampler
         from flightcombat.td3.checkpoint import CHECKPOINT_NAME, read_checkpoint
         from flightcombat.td3.run_log import RunLog
 
@@ -197,6 +198,7 @@ class SelfPlayTrainer:
                              " demo_pilot and demo_engagements")
         else:
             self.buffer = online
+        self.sample_batch = BatchSampler(self.buffer, td3_config.batch_size)
         self.world = DogfightWorld(cfg.num_games, task)
         self.schedule_rng = np.random.default_rng(cfg.seed + 2)
         self.val_seeds = validation_seeds(cfg.seed, cfg.validation_engagements)
@@ -527,7 +529,7 @@ class SelfPlayTrainer:
                     while self.update_credit >= 1.0:
                         self.update_credit -= 1.0
                         for agent in self.agents:
-                            self._accumulate(agent.update(self.buffer.sample(td3.batch_size)))
+                            self._accumulate(agent.update(self.sample_batch()))
                 bar.update(g)
                 validated = False
                 if cfg.validation_every_episodes and self.episodes >= self.next_validation:

@@ -48,6 +48,7 @@ from flightcombat.td3.agent import TD3Agent
 from flightcombat.td3.buffers import (
     GOAL_OBS_KEYS,
     Batch,
+    BatchSampler,
     DemoSeededReplayBuffer,
     HerReplayBuffer,
     ReplayBuffer,
@@ -70,6 +71,7 @@ __all__ = [
     "GOAL_OBS_KEYS",
     "Actor",
     "Batch",
+    "BatchSampler",
     "CheckpointError",
     "DemoSeededReplayBuffer",
     "HerReplayBuffer",

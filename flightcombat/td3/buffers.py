@@ -7,6 +7,9 @@ one that trains two agents on one buffer) can compose them freely:
   leading ``num_envs`` axis (a single transition may omit it). Actions are stored in env
   units, exactly what ``env.step`` received.
 * ``sample(batch_size) -> Batch``: tensors on the buffer's device.
+* ``sample_rows(batch_size, out=None)``: the same draw as one numpy block of rows
+  (:func:`batch_from_rows`), written into ``out`` when given; :class:`BatchSampler` uses it
+  to refill one preallocated batch.
 
 Every buffer draws indices from its own ``numpy.random.Generator`` whose state goes into
 ``state_dict`` (so a resumed run samples the same batches).
@@ -152,12 +155,18 @@ class ReplayBuffer:
         """The transitions at ``idx`` as a :class:`Batch` on the buffer's device."""
         return batch_from_rows(self.get_rows(idx), self.obs_dim, self.act_dim, self.device)
 
-    def get_rows(self, idx: np.ndarray) -> np.ndarray:
-        """The rows at ``idx``, ``[obs | action | reward | next_obs | terminated]``: one gather."""
-        return np.take(self._rows, idx, axis=0)
+    def get_rows(self, idx: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The rows at ``idx``, ``[obs | action | reward | next_obs | terminated]``: one gather.
 
-    def sample_rows(self, batch_size: int) -> np.ndarray:
-        return self.get_rows(self.sample_indices(batch_size))
+        With ``out`` the indices are not range-checked (numpy's checking mode would gather
+        through a temporary): pass only indices below ``len(self)``, as ``sample_rows`` does.
+        """
+        if out is None:
+            return np.take(self._rows, idx, axis=0)
+        return np.take(self._rows, idx, axis=0, out=out, mode="clip")
+
+    def sample_rows(self, batch_size: int, out: np.ndarray | None = None) -> np.ndarray:
+        return self.get_rows(self.sample_indices(batch_size), out)
 
     def sample(self, batch_size: int) -> Batch:
         return self.get(self.sample_indices(batch_size))
@@ -426,10 +435,10 @@ class HerReplayBuffer:
 
     def sample(self, batch_size: int) -> Batch:
         return batch_from_rows(
-            self.sample_rows(batch_size), self.obs_dim + self.goal_dim, self.act_dim
+            self.sample_rows(batch_size), self.obs_dim + self.goal_dim, self.act_dim, self.device
         )
 
-    def sample_rows(self, batch_size: int) -> np.ndarray:
+    def sample_rows(self, batch_size: int, out: np.ndarray | None = None) -> np.ndarray:
         """A batch as one block of rows (see :func:`batch_from_rows`), goals relabelled."""
         idx = self.sample_indices(batch_size)
         goals = self.desired_goal[idx]  # fancy indexing copies: safe to overwrite rows
@@ -441,7 +450,7 @@ class HerReplayBuffer:
             goals[:n_her] = self.next_achieved_goal[self.relabel_goal_indices(her)]
             rewards[:n_her], terms[:n_her] = self.recompute(her, goals[:n_her])
         o, g, a = self.obs_dim, self.goal_dim, self.act_dim
-        rows = np.empty((batch_size, row_width(o + g, a)), dtype=np.float32)
+        rows = np.empty((batch_size, row_width(o + g, a)), dtype=np.float32) if out is None else out
         rows[:, :o], rows[:, o : o + g] = self.observation[idx], goals
         rows[:, o + g : o + g + a], rows[:, o + g + a] = self.actions[idx], rewards
         nxt = o + g + a + 1
@@ -555,18 +564,30 @@ class DemoSeededReplayBuffer:
     def add(self, *args: Any, **kwargs: Any) -> None:
         self.online.add(*args, **kwargs)
 
-    def sample(self, batch_size: int) -> Batch:
-        n_demo = int(round(batch_size * self.demo_share))
-        parts = []
-        if n_demo > 0:
-            parts.append(self.demos.sample_rows(n_demo))
-        if batch_size - n_demo > 0:
-            parts.append(self.online.sample_rows(batch_size - n_demo))
+    def n_demo(self, batch_size: int) -> int:
+        """Expert rows in a batch of ``batch_size`` (the first ones)."""
+        return int(round(batch_size * self.demo_share))
+
+    def is_demo(self, batch_size: int) -> torch.Tensor:
         is_demo = torch.zeros(batch_size, dtype=torch.bool, device=self.device)
-        is_demo[:n_demo] = True
-        rows = np.concatenate(parts) if len(parts) > 1 else parts[0]
+        is_demo[: self.n_demo(batch_size)] = True
+        return is_demo
+
+    def sample_rows(self, batch_size: int, out: np.ndarray | None = None) -> np.ndarray:
+        """Expert rows first, then online ones, as one block (see :func:`batch_from_rows`)."""
+        n_demo = self.n_demo(batch_size)
+        if out is None:
+            out = np.empty((batch_size, row_width(*batch_dims(self))), dtype=np.float32)
+        if n_demo > 0:
+            self.demos.sample_rows(n_demo, out[:n_demo])
+        if batch_size - n_demo > 0:
+            self.online.sample_rows(batch_size - n_demo, out[n_demo:])
+        return out
+
+    def sample(self, batch_size: int) -> Batch:
         return batch_from_rows(
-            rows, self.demos.obs_dim, self.demos.act_dim, self.device, is_demo=is_demo
+            self.sample_rows(batch_size), *batch_dims(self), self.device,
+            is_demo=self.is_demo(batch_size),
         )
 
     def state_dict(self) -> dict[str, Any]:
@@ -576,3 +597,48 @@ class DemoSeededReplayBuffer:
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         self.online.load_state_dict(state["online"])
         self.demos.rng.bit_generator.state = state["demo_rng"]
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def batch_dims(buffer: ReplayBuffer | HerReplayBuffer | DemoSeededReplayBuffer) -> tuple[int, int]:
+    """``(obs_dim, act_dim)`` of the batches ``buffer`` samples (HER: observation + goal)."""
+    if isinstance(buffer, DemoSeededReplayBuffer):
+        return buffer.demos.obs_dim, buffer.demos.act_dim
+    if isinstance(buffer, HerReplayBuffer):
+        return buffer.obs_dim + buffer.goal_dim, buffer.act_dim
+    return buffer.obs_dim, buffer.act_dim
+
+
+class BatchSampler:
+    """Draws batches from ``buffer`` into one preallocated block of rows.
+
+    ``sampler()`` draws exactly what ``buffer.sample(batch_size)`` would (the same generator
+    calls) but returns the *same* :class:`Batch` every time, its tensors views of the block,
+    refilled: a batch is valid until the next call. The trainers use each batch once, in
+    the update that follows, and save the block's allocation and the five tensor wrappers
+    of every batch (~30 us: 1-2% of a compiled 128x128 update on 2 cores). Off the CPU it
+    is ``buffer.sample`` (the block would be copied to the device anyway).
+    """
+
+    def __init__(
+        self, buffer: ReplayBuffer | HerReplayBuffer | DemoSeededReplayBuffer, batch_size: int
+    ) -> None:
+        if batch_size < 1:
+            raise ValueError(f"BatchSampler: batch_size must be >= 1, got {batch_size}")
+        self.buffer, self.batch_size = buffer, batch_size
+        self._on_cpu = torch.device(buffer.device).type == "cpu"
+        if self._on_cpu:
+            o, a = batch_dims(buffer)
+            self._block = np.empty((batch_size, row_width(o, a)), dtype=np.float32)
+            is_demo = (
+                buffer.is_demo(batch_size) if isinstance(buffer, DemoSeededReplayBuffer) else None
+            )
+            self._batch = batch_from_rows(self._block, o, a, is_demo=is_demo)
+
+    def __call__(self) -> Batch:
+        if not self._on_cpu:
+            return self.buffer.sample(self.batch_size)
+        self.buffer.sample_rows(self.batch_size, self._block)
+        return self._batch

@@ -154,7 +154,7 @@ class _DistributedTrainer(_Trainer):
                         self.update_credit += cfg.updates_per_step * n
                         while self.update_credit >= 1.0:
                             self.update_credit -= 1.0
-                            self._accumulate(self.agent.update(self.buffer.sample(cfg.batch_size)))
+                            self._accumulate(self.agent.update(self.sample_batch()))
                             self.updates_since_weights += 1
                     now_warm = self._in_warmup()
                     if (

@@ -109,6 +109,20 @@ def relu_backward(grad: Tensor, relu_output: Tensor) -> Tensor:
     return torch.ops.aten.threshold_backward(grad, relu_output, 0.0)
 
 
+def add_bias(z: Tensor, b: Tensor) -> Tensor:
+    """``z + b`` in place, for a layer's product ``z``; compiled, an equal ``z - (-b)``.
+
+    Inductor's CPU pattern pass turns ``add(mm(x, w), b)`` into ``addmm``, whose kernel
+    first copies the broadcast bias into its whole output (measured: ~20 us a 256x128 layer,
+    6 layers an update, 4% of a 128x128 update). A subtraction of the negated bias (exact in
+    IEEE arithmetic) does not match the pattern, so the bias fuses into the pointwise kernel
+    that follows (the ReLU, tanh or loss).
+    """
+    if torch.compiler.is_compiling():
+        return z - (-b)
+    return z.add_(b)
+
+
 def actor_forward(
     obs: Tensor, weights: list[Tensor], biases: list[Tensor]
 ) -> tuple[Tensor, list[Tensor]]:
@@ -117,8 +131,7 @@ def actor_forward(
     last = len(weights) - 1
     for i, (w, b) in enumerate(zip(weights, biases, strict=True)):
         inputs.append(h)
-        # mm then an in-place bias add (not addmm): compiled, the add fuses with the ReLU.
-        h = torch.mm(h, w.t()).add_(b)
+        h = add_bias(torch.mm(h, w.t()), b)
         h = h.relu_() if i < last else h.tanh_()
     return h, inputs
 
@@ -191,7 +204,7 @@ def actor_loss_and_grads(
     z, c_inputs = torch.cat([obs, pi], dim=1), []
     for i, w in enumerate(ws):
         c_inputs.append(z)
-        z = torch.mm(z, w).add_(critic_b[i][0])
+        z = add_bias(torch.mm(z, w), critic_b[i][0])
         if i < len(ws) - 1:
             z = z.relu_()
     batch = obs.shape[0]

@@ -37,6 +37,7 @@ import torch
 from flightcombat.td3.agent import TD3Agent
 from flightcombat.td3.buffers import (
     GOAL_OBS_KEYS,
+    BatchSampler,
     DemoSeededReplayBuffer,
     HerReplayBuffer,
     ReplayBuffer,
@@ -368,6 +369,7 @@ class _Trainer:
         if init_policy is not None and not resume:  # a resumed run has its actor already
             self._init_actor(init_policy)
         self.buffer = self._make_buffer(demos, seed)
+        self.sample_batch = BatchSampler(self.buffer, config.batch_size)
 
         # Counters (all in the checkpoint).
         self.step = 0
@@ -710,7 +712,7 @@ class _Trainer:
                     self.update_credit += cfg.updates_per_step * self.n_envs
                     while self.update_credit >= 1.0:
                         self.update_credit -= 1.0
-                        metrics = self.agent.update(self.buffer.sample(cfg.batch_size))
+                        metrics = self.agent.update(self.sample_batch())
                         self._accumulate(metrics)
                 bar.update(self.n_envs)
 

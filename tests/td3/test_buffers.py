@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from flightcombat.td3 import DemoSeededReplayBuffer, HerReplayBuffer, ReplayBuffer
+from flightcombat.td3 import BatchSampler, DemoSeededReplayBuffer, HerReplayBuffer, ReplayBuffer
 from flightcombat.td3.testing_envs import PointMassGoalEnv
 
 
@@ -241,3 +241,40 @@ def test_demo_share_in_every_batch():
     assert len(online) == 501 and len(demos) == n
     with pytest.raises(ValueError, match="obs/act dims"):
         DemoSeededReplayBuffer(ReplayBuffer(10, 4, 2), demos, 0.5)
+
+
+# --- the trainers' sampler ------------------------------------------------------------------
+
+
+def _three_buffers(seed):
+    """A uniform, a HER and a demo-seeded (HER online) buffer, filled the same for a seed."""
+    uniform = ReplayBuffer(1000, 3, 2, seed=seed)
+    _fill_uniform(uniform, 300)
+    env = PointMassGoalEnv()
+    her = _her(env, seed=seed)
+    _rollouts(env, her, 5)
+    online = _her(env, seed=seed + 1)
+    _rollouts(env, online, 5)
+    n = 50
+    demos = ReplayBuffer.from_arrays(
+        np.ones((n, 4)), np.full((n, 2), 0.5), np.full(n, -7.0), np.ones((n, 4)), np.zeros(n),
+        seed=seed + 2,
+    )
+    return uniform, her, DemoSeededReplayBuffer(online, demos, demo_share=0.25)
+
+
+def test_batch_sampler_draws_what_sample_draws_into_one_reused_batch():
+    for by_sample, by_sampler in zip(_three_buffers(3), _three_buffers(3), strict=True):
+        sampler = BatchSampler(by_sampler, 32)
+        first, _ = sampler(), by_sample.sample(32)
+        for _ in range(4):
+            want, got = by_sample.sample(32), sampler()
+            assert got is first  # one batch, refilled: valid until the next call
+            for name in ("obs", "actions", "rewards", "next_obs", "terminations"):
+                torch.testing.assert_close(getattr(got, name), getattr(want, name))
+            if want.is_demo is None:
+                assert got.is_demo is None
+            else:
+                assert torch.equal(got.is_demo, want.is_demo)
+    with pytest.raises(ValueError, match="batch_size"):
+        BatchSampler(ReplayBuffer(10, 3, 2), 0)
