@@ -44,6 +44,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="episode time limit in s (default: the env's, 180)")
     p.add_argument("--observation", default=None,
                    help="observation preset (default: the env's, egocentric)")
+    p.add_argument("--env-config", metavar="FILE.toml",
+                   help="fly the env of a training config's [env] table (its reward, decision"
+                        " rate, ...), so TD3 can replay the recorded rewards; --duration and"
+                        " --observation still override it")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -68,12 +72,16 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix != ".npz":
         raise ValueError(f"--out {out}: the dataset file must end in .npz")
-    overrides = {}
+    env: dict = {}
+    if args.env_config:
+        from flightcombat.config import config_table, load_toml
+
+        env = config_table(load_toml(args.env_config), "env", args.env_config)
     if args.duration is not None:
-        overrides["max_duration_s"] = args.duration
+        env["max_duration_s"] = args.duration
     if args.observation is not None:
-        overrides["observation"] = args.observation
-    config = DogfightConfig(**overrides)
+        env["observation"] = args.observation
+    config = DogfightConfig.from_dict(env)
     names = [n.strip() for n in args.opponents.split(",") if n.strip()]
     if not names:
         raise ValueError("--opponents: name at least one opponent")

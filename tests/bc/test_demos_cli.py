@@ -29,6 +29,33 @@ def test_records_the_autopilot_expert(tmp_path, capsys):
     assert "2 episodes" in capsys.readouterr().out
 
 
+def test_env_config_records_under_a_training_configs_env(tmp_path, capsys):
+    """--env-config takes a training config's [env] table, so TD3 can replay the rewards."""
+    from flightcombat.f16_td3 import load_demo_buffer
+    from flightcombat.jsbsim_env.engagement import DogfightConfig
+    from flightcombat.jsbsim_env.observations import get_preset
+
+    config = tmp_path / "train.toml"
+    config.write_text('trainer = "f16_td3"\n[env]\nmax_duration_s = 120.0\n'
+                      '[env.reward.events]\ntarget_failure = 100.0\n')
+    out = tmp_path / "demos.npz"
+    assert main(["demos", "--episodes", "1", "--duration", "5", "--out", str(out),
+                 "--env-config", str(config), "--no-progress"]) == 0
+    ds = load_demos(out)
+    assert ds.metadata["env_config"]["reward"]["events"]["target_failure"] == 100.0
+    assert ds.metadata["env_config"]["max_duration_s"] == 5.0  # --duration still overrides
+    fields = [f.name for f in get_preset(DogfightConfig().observation)]
+    trained = DogfightConfig.from_dict({"reward": {"events": {"target_failure": 100.0}}})
+    assert len(load_demo_buffer(out, trained, fields)) > 0  # the run's reward: accepted
+    with pytest.raises(ValueError, match="reward"):
+        load_demo_buffer(out, DogfightConfig(), fields)  # the default reward: refused
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[env]\nno_such_key = 1\n")
+    assert main(["demos", "--episodes", "1", "--out", str(out), "--env-config", str(bad),
+                 "--no-progress"]) == 2
+    assert "no_such_key" in capsys.readouterr().err
+
+
 def test_a_corrupt_file_is_a_one_line_error(tmp_path, capsys):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip at all" * 10)
