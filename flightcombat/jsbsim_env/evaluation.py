@@ -76,6 +76,9 @@ class OpponentRow:
     mean_time_to_kill_s: float | None
     advantage_fraction: float
     action_mse: float | None
+    #: How the engagements ended: outcome ("win", "loss", "draw") -> reason -> count, e.g.
+    #: a win by the opponent's ``altitude_floor`` is a fight it lost by flying into the deck.
+    endings: dict[str, dict[str, int]] = field(default_factory=dict)
 
 
 @dataclass
@@ -111,6 +114,13 @@ class EvaluationReport:
             if self._mse:
                 line += f" {r.action_mse:.4f} |" if r.action_mse is not None else " - |"
             lines.append(line)
+        lines.append("how they ended (by the reason the engagement stopped):")
+        for r in self.rows:
+            parts = [
+                f"{_PLURAL[outcome]} " + ", ".join(f"{why} {k}" for why, k in reasons.items())
+                for outcome, reasons in r.endings.items()
+            ]
+            lines.append(f"  {r.opponent}: " + "; ".join(parts))
         return "\n".join(lines)
 
     @property
@@ -243,6 +253,23 @@ def _tabulate(records: list[EpisodeRecord], names: list[str]) -> list[OpponentRo
                 if rs
                 else 0.0,
                 action_mse=float(np.mean(mses)) if mses else None,
+                endings=_endings(rs),
             )
         )
     return rows
+
+
+_PLURAL = {"win": "wins", "loss": "losses", "draw": "draws"}
+
+
+def _endings(records: list[EpisodeRecord]) -> dict[str, dict[str, int]]:
+    """Outcome -> reason -> count, outcomes in win/loss/draw order, reasons most common first."""
+    out: dict[str, dict[str, int]] = {}
+    for outcome in ("win", "loss", "draw"):
+        counts: dict[str, int] = {}
+        for r in records:
+            if r.outcome == outcome:
+                counts[r.reason] = counts.get(r.reason, 0) + 1
+        if counts:
+            out[outcome] = dict(sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])))
+    return out

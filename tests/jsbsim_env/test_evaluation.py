@@ -3,7 +3,13 @@
 import pytest
 
 from flightcombat.jsbsim_env.engagement import DogfightConfig
-from flightcombat.jsbsim_env.evaluation import evaluate_pilot, wilson_interval
+from flightcombat.jsbsim_env.evaluation import (
+    EpisodeRecord,
+    EvaluationReport,
+    _tabulate,
+    evaluate_pilot,
+    wilson_interval,
+)
 from flightcombat.jsbsim_env.opponents import LevelTurnOpponent, StraightOpponent
 
 
@@ -36,6 +42,24 @@ def test_table_counts_and_same_starts_for_every_opponent():
     assert starts[:4] == starts[4:]
     assert [s for s, _ in starts[:4]] == ["offensive", "defensive", "neutral", "head_on"]
     assert "| straight | 4 | 0 | 0 | 4 | 0 |" in report.table()
+    assert all(row.endings == {"draw": {"time_limit": 4}} for row in report.rows)
+    assert "  straight: draws time_limit 4" in report.table()
+
+
+def test_endings_count_each_outcome_by_its_reason():
+    def rec(outcome, reason, crashed=False):
+        return EpisodeRecord("clone", 0, 0, "neutral", outcome, reason, 60.0, crashed, 0.1)
+
+    records = [rec("win", "over_g"), rec("win", "altitude_floor"), rec("win", "over_g"),
+               rec("win", "killed"), rec("loss", "altitude_floor", True), rec("draw", "time_limit")]
+    (row,) = _tabulate(records, ["clone"])
+    assert row.endings == {"win": {"over_g": 2, "altitude_floor": 1, "killed": 1},
+                           "loss": {"altitude_floor": 1}, "draw": {"time_limit": 1}}
+    assert (row.wins, row.losses, row.draws, row.crashes) == (4, 1, 1, 1)
+    assert row.mean_time_to_kill_s == 60.0  # only the kill counts for the time to kill
+    table = EvaluationReport("p", [row], records).table()
+    assert ("  clone: wins over_g 2, altitude_floor 1, killed 1; losses altitude_floor 1;"
+            " draws time_limit 1") in table
 
 
 def test_a_different_pilot_disagrees_with_the_expert():
