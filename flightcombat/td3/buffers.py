@@ -435,7 +435,7 @@ class HerReplayBuffer:
 
     def sample(self, batch_size: int) -> Batch:
         return batch_from_rows(
-            self.sample_rows(batch_size), self.obs_dim + self.goal_dim, self.act_dim, self.device
+            self.sample_rows(batch_size), *batch_dims(self), self.device
         )
 
     def sample_rows(self, batch_size: int, out: np.ndarray | None = None) -> np.ndarray:
@@ -546,14 +546,12 @@ class DemoSeededReplayBuffer:
             )
         if len(demos) == 0:
             raise ValueError("DemoSeededReplayBuffer: the demonstration buffer is empty")
-        online_dim = online.obs_dim + (
-            online.goal_dim if isinstance(online, HerReplayBuffer) else 0
-        )
-        if (demos.obs_dim, demos.act_dim) != (online_dim, online.act_dim):
+        online_dim, online_act = batch_dims(online)
+        if (demos.obs_dim, demos.act_dim) != (online_dim, online_act):
             raise ValueError(
                 f"DemoSeededReplayBuffer: demos have obs/act dims ({demos.obs_dim}, "
                 f"{demos.act_dim}), "
-                f"the online buffer ({online_dim}, {online.act_dim})"
+                f"the online buffer ({online_dim}, {online_act})"
             )
         self.online, self.demos, self.demo_share = online, demos, float(demo_share)
         self.device = online.device
