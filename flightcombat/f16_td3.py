@@ -12,12 +12,22 @@ Config (see ``configs/f16_vs_bc.toml``)::
     [init]         # policy = "models/bc_opponent.pt": the actor starts as this policy
     [demos]        # path = "demos.npz" (flightcombat demos): expert transitions in every batch
     [curriculum]   # flightcombat.curriculum.CurriculumConfig (stages, advance_win_rate, ...)
+    [protection]   # optional: the learner flies behind envelope protection (g limiter,
+                   # ground collision avoidance), flightcombat.autopilot.envelope
     [td3]          # flightcombat.td3.TD3Config (bc, bc_weight, bc_anneal_updates, ...)
     [train]        # flightcombat.td3.TrainConfig
 
 The observation preset is whatever ``[env] observation`` says; the init policy and the
 demonstrations must have been made with the same preset and fields, or training refuses to
 start with a one-line error naming the file.
+
+With a ``[protection]`` table (its keys: :class:`EnvelopeProtectionConfig`; an empty table
+takes the defaults) every action the learner proposes goes through
+:class:`~flightcombat.autopilot.envelope.EnvelopeProtection` before the env flies it, in
+training and validation alike. The replay keeps the *proposed* action: the protection is a
+deterministic part of the aircraft the learner flies, as the F-16's flight-control system is
+to its pilot. The policy file carries the settings in its metadata, so ``policy:`` loaders
+and ``flightcombat eval`` fly it behind the same protection.
 """
 
 from __future__ import annotations
@@ -28,8 +38,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
+from flightcombat.autopilot.envelope import (
+    METADATA_KEY,
+    EnvelopeProtection,
+    EnvelopeProtectionConfig,
+)
 from flightcombat.config import ConfigError, check_top_level_keys, config_table, from_dict
 from flightcombat.curriculum import CurriculumConfig, OpponentCurriculum, OpponentPool
 from flightcombat.jsbsim_env.engagement import DogfightConfig
@@ -37,7 +53,9 @@ from flightcombat.jsbsim_env.observations import get_preset
 
 ENV_ID = "flightcombat/F16Dogfight-v0"
 #: Top-level keys of an ``f16_td3`` config besides ``trainer``.
-TOP_LEVEL_KEYS = frozenset({"env", "init", "demos", "curriculum", "td3", "train"})
+TOP_LEVEL_KEYS = frozenset(
+    {"env", "init", "demos", "curriculum", "protection", "td3", "train"}
+)
 
 
 @dataclass(frozen=True)
@@ -79,15 +97,19 @@ def env_config_dict(config: DogfightConfig) -> dict[str, Any]:
     return _jsonable(dataclasses.asdict(config))
 
 
-def policy_metadata(config: DogfightConfig) -> dict[str, Any]:
+def policy_metadata(config: DogfightConfig,
+                    protection: EnvelopeProtectionConfig | None = None) -> dict[str, Any]:
     """What every policy file of an F-16 run carries, so ``policy:`` loaders accept it."""
     from flightcombat.jsbsim_env.observations import observation_metadata
 
-    return {
+    meta = {
         **observation_metadata(config.observation),
         "kind": "td3",
         "env_config": env_config_dict(config),
     }
+    if protection is not None:
+        meta[METADATA_KEY] = protection.to_dict()
+    return meta
 
 
 def load_init_policy(path: str | Path, config: DogfightConfig) -> Any:
@@ -134,13 +156,39 @@ def load_demo_buffer(path: str | Path, config: DogfightConfig, observation_field
     )
 
 
-def make_env_factory(config: DogfightConfig, first_opponent: str) -> Callable[[], Any]:
-    def make() -> OpponentPool:
-        import gymnasium as gym
+class ProtectedActions(gym.Wrapper):
+    """The learner's actions through :class:`EnvelopeProtection` (the blue seat's view).
 
+    ``info["protection"]`` names the protection that changed the step's action (or None).
+    """
+
+    def __init__(self, env: gym.Env, protection: EnvelopeProtectionConfig) -> None:
+        super().__init__(env)
+        self.envelope = EnvelopeProtection(protection)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.envelope.reset(seed)
+        return obs, info
+
+    def step(self, action):
+        from flightcombat.jsbsim_env.actions import validate_action
+
+        proposed = np.asarray(validate_action(action, "learner action"))
+        flown = self.envelope.filter(self.env.unwrapped.engagement.views[0], proposed)
+        obs, reward, terminated, truncated, info = self.env.step(flown)
+        info["protection"] = self.envelope.last_engaged
+        return obs, reward, terminated, truncated, info
+
+
+def make_env_factory(config: DogfightConfig, first_opponent: str,
+                     protection: EnvelopeProtectionConfig | None = None) -> Callable[[], Any]:
+    def make() -> OpponentPool:
         import flightcombat  # noqa: F401  (registers the envs)
 
         env = gym.make(ENV_ID, opponent=first_opponent, config=config)
+        if protection is not None:
+            env = ProtectedActions(env, protection)
         return OpponentPool(env, [first_opponent], [1.0])
 
     return make
@@ -156,14 +204,19 @@ class F16Setup:
     curriculum: CurriculumConfig
     td3: Any
     train: Any
+    #: None: the learner flies bare.
+    protection: EnvelopeProtectionConfig | None = None
 
     def extra_config(self) -> dict[str, Any]:
-        return {
+        extra = {
             "env": env_config_dict(self.env_config),
             "init": dataclasses.asdict(self.init),
             "demos": dataclasses.asdict(self.demos),
             "curriculum": self.curriculum.to_dict(),
         }
+        if self.protection is not None:
+            extra["protection"] = self.protection.to_dict()
+        return extra
 
 
 def setup_from_doc(
@@ -181,6 +234,8 @@ def setup_from_doc(
         curriculum=CurriculumConfig.from_dict(config_table(doc, "curriculum")),
         td3=TD3Config.from_dict(config_table(doc, "td3")),
         train=TrainConfig.from_dict(train_table),
+        protection=(EnvelopeProtectionConfig.from_dict(config_table(doc, "protection"))
+                    if "protection" in doc else None),
     )
     if setup.train.validation_every_episodes == 0:
         raise ConfigError(
@@ -207,7 +262,7 @@ def train_f16(
         fields = [f.name for f in get_preset(setup.env_config.observation)]
         demos = load_demo_buffer(setup.demos.path, setup.env_config, fields)
     return train(
-        make_env_factory(setup.env_config, setup.curriculum.stages[0]),
+        make_env_factory(setup.env_config, setup.curriculum.stages[0], setup.protection),
         setup.td3,
         run_dir,
         resume,
@@ -216,7 +271,7 @@ def train_f16(
         demos=demos,
         env_name=ENV_ID,
         init_policy=init_policy,
-        policy_metadata=policy_metadata(setup.env_config),
+        policy_metadata=policy_metadata(setup.env_config, setup.protection),
         hook=curriculum,
         extra_config=setup.extra_config(),
     )

@@ -14,9 +14,16 @@ nothing here knows about datasets or learners):
   lift-vector steering, ground avoidance.
 - :mod:`~flightcombat.autopilot.maneuvers`: the maneuver library as ``Opponent`` pilots
   (``straight``, ``level_turn``, ``climb``, ``break_turn``, ``autopilot``).
+- :mod:`~flightcombat.autopilot.envelope`: envelope protection (g limiter, low-speed
+  throttle floor, ground-collision recovery) between any raw-stick pilot and the env.
 """
 
 from flightcombat.autopilot.config import AutopilotConfig, autopilot_config
+from flightcombat.autopilot.envelope import (
+    EnvelopeProtection,
+    EnvelopeProtectionConfig,
+    ProtectedPilot,
+)
 from flightcombat.autopilot.guidance import (
     Aim,
     Protections,
@@ -48,11 +55,14 @@ __all__ = [
     "AutopilotPilot",
     "BreakTurnPilot",
     "ClimbPilot",
+    "EnvelopeProtection",
+    "EnvelopeProtectionConfig",
     "InnerCommand",
     "InnerLoops",
     "LevelTurnPilot",
     "OuterLoops",
     "PIDGains",
+    "ProtectedPilot",
     "Protections",
     "PursuitExpert",
     "Steering",

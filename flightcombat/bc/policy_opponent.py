@@ -5,6 +5,11 @@ lands here through ``flightcombat.envs``. The policy file's metadata must say wh
 observation preset, observation fields and action fields it was trained on; a policy from
 another preset or another version of the env is refused with a clear error, never flown on
 garbage inputs.
+
+A policy trained behind envelope protection (its metadata's ``envelope_protection``, see
+:mod:`flightcombat.autopilot.envelope`) flies behind the same protection wherever it is
+loaded, because the protection is part of how it learned to fly; ``protection=`` overrides
+that (``True``: protect a policy that was not trained with it, ``False``: fly it bare).
 """
 
 from __future__ import annotations
@@ -13,6 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from flightcombat.autopilot.envelope import (
+    METADATA_KEY,
+    EnvelopeProtection,
+    EnvelopeProtectionConfig,
+)
 from flightcombat.jsbsim_env.actions import ACTION_DIM
 from flightcombat.jsbsim_env.engagement import DogfightConfig
 from flightcombat.jsbsim_env.observations import (
@@ -38,11 +48,14 @@ class PolicyOpponent:
             actors alike), whose metadata carries ``observation_metadata(preset)``.
         config: the env's config (unused: the policy's own preset decides what it sees; kept
             so every opponent factory takes it).
+        protection: ``"auto"`` (default): envelope protection as the policy's metadata says;
+            ``True``: on (the metadata's settings, else the defaults); ``False``: off.
     """
 
     uses_observation = True
 
-    def __init__(self, path: str | Path, config: DogfightConfig | None = None) -> None:
+    def __init__(self, path: str | Path, config: DogfightConfig | None = None,
+                 protection: bool | str = "auto") -> None:
         self.path = Path(path)
         self.policy = load_policy(self.path)
         preset = self.policy.metadata.get(OBSERVATION_PRESET_KEY)
@@ -63,9 +76,28 @@ class PolicyOpponent:
                 f" {ACTION_DIM}"
             )
         self.name = f"policy:{self.path}"
+        self.envelope = self._envelope(protection)
+
+    def _envelope(self, protection: bool | str) -> EnvelopeProtection | None:
+        if protection not in ("auto", True, False):
+            raise ValueError(f"protection must be 'auto', True or False, got {protection!r}")
+        settings = self.policy.metadata.get(METADATA_KEY)
+        if settings is not None and not isinstance(settings, dict):
+            raise ValueError(
+                f"{self.path}: metadata {METADATA_KEY!r} must be a table of settings, got"
+                f" {settings!r}"
+            )
+        if protection is False or (protection == "auto" and settings is None):
+            return None
+        where = f"{self.path}: metadata {METADATA_KEY}"
+        return EnvelopeProtection(EnvelopeProtectionConfig.from_dict(settings or {}, where))
 
     def reset(self, seed: int | None = None) -> None:
-        pass  # deterministic
+        if self.envelope is not None:
+            self.envelope.reset(seed)
 
     def act(self, observation: np.ndarray, view: SeatView) -> np.ndarray:
-        return self.policy(observation)
+        action = self.policy(observation)
+        if self.envelope is None:
+            return action
+        return self.envelope.filter(view, action)

@@ -72,6 +72,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="F-16: fly the engagements in N processes (default: the CPUs this"
                         " process may use, at most 2); the figures do not depend on N")
+    p.add_argument("--protection", choices=("auto", "on", "off"), default="auto",
+                   help="F-16: fly the policy behind envelope protection (g limiter, ground"
+                        " collision avoidance): auto (default) as its metadata says, on, off")
     p.add_argument("--record", type=Path, metavar="DIR",
                    help="F-16: write a replay (.rrd and .acmi) of the first engagement against"
                         " each opponent into DIR")
@@ -184,22 +187,29 @@ class F16Report:
     """The F-16 evaluation: the per-opponent table, its settings and how long it took."""
 
     def __init__(self, report: Any, starts: tuple[str, ...], seed: int, wall_s: float,
-                 recordings: dict[str, list[str]]) -> None:
+                 recordings: dict[str, list[str]], protection: dict[str, Any] | None = None
+                 ) -> None:
         self.report, self.starts, self.seed = report, starts, seed
         self.wall_s, self.recordings = wall_s, recordings
+        #: The envelope protection the pilot flew behind (its settings), or None.
+        self.protection = protection
 
     def lines(self) -> list[str]:
         n = sum(r.episodes for r in self.report.rows)
         out = self.report.table().splitlines()
         out.append(f"{n} engagements from seeds {self.seed}.., starts cycling"
                    f" {', '.join(self.starts)}; {self.wall_s:.1f} s wall-clock")
+        if self.protection is not None:
+            on = [k for k in ("ground", "g_limit", "low_speed") if self.protection.get(k)]
+            out.append(f"the pilot flew behind envelope protection ({', '.join(on) or 'none'})")
         for name, files in self.recordings.items():
             out.append(f"replay of the first engagement vs {name}: {', '.join(files)}")
         return out
 
     def to_dict(self) -> dict[str, Any]:
         return {**self.report.to_dict(), "starts": list(self.starts), "seed": self.seed,
-                "wall_s": self.wall_s, "recordings": self.recordings}
+                "wall_s": self.wall_s, "recordings": self.recordings,
+                "protection": self.protection}
 
 
 def _safe_name(name: str) -> str:
@@ -212,7 +222,10 @@ def _safe_name(name: str) -> str:
 F16_CHUNK = 5
 
 
-def _f16_chunk(task: tuple[str, str, dict[str, Any], int, int, int]) -> list[Any]:
+PROTECTION_CHOICES: dict[str, bool | str] = {"auto": "auto", "on": True, "off": False}
+
+
+def _f16_chunk(task: tuple[str, str, dict[str, Any], int, int, int, str]) -> list[Any]:
     """Episodes [first, stop) of one opponent, numbered as in a single-process evaluation.
 
     Runs in a worker process: the JSBSim executives are built here (they cannot be pickled).
@@ -227,11 +240,12 @@ def _f16_chunk(task: tuple[str, str, dict[str, Any], int, int, int]) -> list[Any
     from flightcombat.jsbsim_env.evaluation import evaluate_pilot
 
     torch.set_num_threads(1)
-    policy_path, name, kwargs, seed, first, stop = task
+    policy_path, name, kwargs, seed, first, stop, protection = task
     config = DogfightConfig.from_dict(kwargs)
     k = first % len(F16_STARTS)
     starts = F16_STARTS[k:] + F16_STARTS[:k]
-    part = evaluate_pilot(PolicyOpponent(policy_path, config), {name: make_opponent(name, config)},
+    pilot = PolicyOpponent(policy_path, config, PROTECTION_CHOICES[protection])
+    part = evaluate_pilot(pilot, {name: make_opponent(name, config)},
                           stop - first, seed=seed + first, starts=starts, config=config)
     for r in part.episodes:
         r.episode += first
@@ -269,13 +283,14 @@ def _eval_f16(args: argparse.Namespace, policy: Any, env_id: str,
     if len(set(names)) != len(names):
         raise ValueError(f"--opponents names an opponent twice: {args.opponents}")
     opponents = {n: make_opponent(n, config) for n in names}
-    pilot = PolicyOpponent(args.policy_path, config)
+    protection = getattr(args, "protection", "auto")
+    pilot = PolicyOpponent(args.policy_path, config, PROTECTION_CHOICES[protection])
     seed = EVAL_SEED_BASE + EVAL_SEED_BLOCK * args.seed
     jobs = args.jobs if args.jobs is not None else _default_jobs()
     if jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {jobs}")
-    tasks = [(str(args.policy_path), n, kwargs, seed, k, min(k + F16_CHUNK, args.episodes))
-             for n in names for k in range(0, args.episodes, F16_CHUNK)]
+    tasks = [(str(args.policy_path), n, kwargs, seed, k, min(k + F16_CHUNK, args.episodes),
+              protection) for n in names for k in range(0, args.episodes, F16_CHUNK)]
     bar = tqdm(total=args.episodes * len(names), unit="fight", desc="eval", disable=None)
     t0 = time.perf_counter()
     records: list[Any] = []
@@ -319,7 +334,9 @@ def _eval_f16(args: argparse.Namespace, policy: Any, env_id: str,
                     f" ({first.reason} at {first.duration_s:.1f} s): a pilot is not"
                     " deterministic under its seed")
             recordings[name] = [str(rrd), str(acmi)]
-    return F16Report(report, F16_STARTS, seed, wall_s, recordings)
+    envelope = pilot.envelope
+    return F16Report(report, F16_STARTS, seed, wall_s, recordings,
+                     None if envelope is None else envelope.protection.to_dict())
 
 
 #: env id -> evaluator(args, policy, env_id, env_kwargs) returning a report with

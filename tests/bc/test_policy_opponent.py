@@ -98,3 +98,29 @@ def test_the_shipped_bc_opponent_loads_and_flies():
         if terminated or truncated:
             break
     assert np.isfinite(env.unwrapped.opponent_observation).all()
+
+
+def test_protection_comes_from_the_metadata_unless_overridden(tmp_path):
+    from flightcombat.autopilot.envelope import METADATA_KEY
+
+    bare = _save(tmp_path, name="bare.pt")
+    meta = {**observation_metadata("egocentric"), METADATA_KEY: {"ground": False}}
+    protected = _save(tmp_path, metadata=meta, name="protected.pt")
+    assert PolicyOpponent(bare).envelope is None
+    assert PolicyOpponent(bare, protection=True).envelope is not None
+    envelope = PolicyOpponent(protected).envelope
+    assert envelope is not None and envelope.protection.ground is False
+    assert PolicyOpponent(protected, protection=False).envelope is None
+    with pytest.raises(ValueError, match="protection must be"):
+        PolicyOpponent(bare, protection="yes")
+
+
+def test_bad_protection_metadata_names_the_file(tmp_path):
+    from flightcombat.autopilot.envelope import METADATA_KEY
+
+    for settings, match in (("on", "must be a table"), ({"g_limt": True}, "g_limt")):
+        meta = {**observation_metadata("egocentric"), METADATA_KEY: settings}
+        path = _save(tmp_path, metadata=meta, name="bad.pt")
+        with pytest.raises(ValueError, match=match) as err:
+            PolicyOpponent(path)
+        assert "bad.pt" in str(err.value)

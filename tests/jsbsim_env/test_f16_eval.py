@@ -69,6 +69,22 @@ def test_jobs_do_not_change_the_figures(tmp_path, push):
     assert a["episodes"] == b["episodes"] and a["rows"] == b["rows"]
 
 
+def test_protection_on_keeps_a_self_destructing_pilot_flying(tmp_path, push, capsys):
+    # The push pilot over-g's itself within the 8 s bare; behind envelope protection it
+    # survives them all, and the table says that it flew protected.
+    outs = {}
+    for protection in ("off", "on"):
+        out = tmp_path / f"{protection}.json"
+        assert _eval("--policy", str(push), "--opponents", "straight", "--episodes", "2",
+                     "--jobs", "1", "--protection", protection, "--json", str(out)) == 0
+        outs[protection] = json.loads(out.read_text())
+    text = capsys.readouterr().out
+    assert text.count("behind envelope protection (ground, g_limit, low_speed)") == 1
+    assert outs["off"]["rows"][0]["crashes"] == 2 and outs["off"]["protection"] is None
+    assert outs["on"]["rows"][0]["crashes"] == 0
+    assert outs["on"]["protection"]["g_limit"] is True
+
+
 def test_the_same_seed_flies_the_same_engagements(tmp_path, push):
     outs = [tmp_path / "a.json", tmp_path / "b.json", tmp_path / "c.json"]
     for out, seed in zip(outs, ("0", "0", "1"), strict=True):

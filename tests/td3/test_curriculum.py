@@ -73,6 +73,8 @@ def test_unknown_opponent_in_the_curriculum_is_a_clear_error(tmp_path):
         ({"demos": {"file": "x.npz"}}, "demos.file"),
         ({"opponent": "straight"}, "unknown top-level key 'opponent'"),
         ({"train": {"validation_every_episodes": 0}}, "validation_every_episodes"),
+        ({"protection": {"g_limt": True}}, "protection.g_limt"),
+        ({"protection": {"min_load_factor_g": 3.0}}, "min_load_factor_g"),
     ],
 )
 def test_bad_config_keys_name_themselves(doc, match):
@@ -297,3 +299,34 @@ def test_train_command_runs_the_f16_trainer(tmp_path, push, capsys):
     assert main([*argv, str(tmp_path / "run2")]) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert "unknown opponent 'straigth'" in err[-1]
+
+
+def test_the_learner_flies_behind_the_protection_table_and_its_policy_carries_it(tmp_path, push):
+    from flightcombat.autopilot.envelope import METADATA_KEY, EnvelopeProtectionConfig
+
+    # Full forward stick over-g's (negative g) within seconds bare; behind the protection the
+    # same actions fly the whole 20 s and the step info names the limiter.
+    config = DogfightConfig(max_duration_s=20.0)
+    push_action = np.array([1.0, -1.0, 1.0, 0.0, 0.0], dtype=np.float32)
+    reasons = {}
+    for protection in (None, EnvelopeProtectionConfig()):
+        env = make_env_factory(config, "straight", protection)()
+        env.reset(seed=0, options={"start": "neutral"})
+        engaged = set()
+        for _ in range(200):
+            _, _, terminated, truncated, info = env.step(push_action)
+            engaged.add(info.get("protection"))
+            if terminated or truncated:
+                break
+        reasons[protection is None] = (info["reason"], engaged)
+    assert reasons[True][0] == "over_g"
+    assert reasons[False][0] == "time_limit" and "g_limit" in reasons[False][1]
+
+    setup = _setup(push, protection={})
+    assert setup.protection == EnvelopeProtectionConfig()
+    result = train_f16(setup, tmp_path / "run")
+    from flightcombat.td3 import load_policy
+
+    assert load_policy(result.policy_path).metadata[METADATA_KEY] == setup.protection.to_dict()
+    assert PolicyOpponent(result.policy_path).envelope is not None
+    assert read_checkpoint(tmp_path / "run" / "checkpoint.pt")["config"]["extra"]["protection"]

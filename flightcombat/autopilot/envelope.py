@@ -1,0 +1,212 @@
+"""Envelope protection for a pilot that flies raw sticks: the F-16's g limiter and Auto-GCAS.
+
+A learned policy commands the five axes directly; nothing stops it pulling into the over-g
+termination or diving through the hard deck, and that is how most fights between learned
+pilots end (each side's own over-g, floor or stall). The real F-16's flight-control system
+limits load factor and angle of attack whatever the stick asks, and its Automatic Ground
+Collision Avoidance System (Auto-GCAS) takes the jet from the pilot, rolls wings level and
+pulls when the predicted recovery would break the floor. :class:`EnvelopeProtection` does
+the same between a pilot's action and the env, with the autopilot expert's own laws:
+
+| protection | engaged when                                   | what it does to the action       |
+|------------|------------------------------------------------|----------------------------------|
+| `ground`   | the height left above the hard deck is under   | replaced by the expert's ground  |
+|            | the margin + the height a roll-out and pull-up | recovery: lift vector up at the  |
+|            | would lose (:class:`Protections`)              | recovery g, until climbing with  |
+|            |                                                | the margin restored              |
+| `g_limit`  | the stick would take the g past the limit (the | the elevator moves at most as    |
+|            | expert's, lowered while rolling fast, capped   | far as the g margin allows; above|
+|            | at low speed) or the push limit; above 4 g,    | 4 g the aileron slews and reaches|
+|            | the aileron moves faster or further than the   | only as far as the expert's      |
+|            | expert's roll-g interconnect allows            | roll-g interconnect allows       |
+| `low_speed`| calibrated airspeed under the low-energy speed | throttle at least military power |
+
+Only the axes a protection needs are touched: under the g limiter the pilot keeps throttle,
+brake and rudder. ``last_engaged`` names the protection that changed the last
+action (``None`` when the pilot's action went through as it was).
+
+The g limiter works in velocity form, from the stick flown the step before: the stick may
+move aft by at most ``stick_per_g_margin * pull_per_g(CAS)`` per g of margin left to the
+pull limit (the expert's stick-per-g schedule, so the bound means the same at every speed),
+and forward likewise towards the push limit. Far from the limits that is a loose rate limit
+(from 1 g at 300 m/s, full aft stick in ~0.4 s); at a limit it holds the stick; past one it
+walks the stick back by the excess. A bound on the stick alone, from the schedule's
+feedforward, was measured too tight (full aft stick gave 4 g under a 7 g limit: the schedule
+leaves the rest to the autopilot's integrator) and blind to the g a stopped roll adds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from flightcombat.autopilot.config import AutopilotConfig
+from flightcombat.autopilot.maneuvers import AutopilotPilot
+from flightcombat.config import ConfigError, from_dict
+from flightcombat.jsbsim_env.actions import ACTION_DIM, throttle_action
+from flightcombat.jsbsim_env.seat import SeatView
+
+#: Military power (f16): the throttle floor of the low-speed protection.
+MILITARY_POWER_CMD = 0.5
+#: Action indices (see flightcombat.jsbsim_env.actions).
+_THROTTLE, _SPEEDBRAKE, _ELEVATOR, _AILERON = 0, 1, 2, 4
+PROTECTIONS = ("ground", "g_limit", "low_speed")
+#: The policy-file metadata key under which a pilot's protection settings travel.
+METADATA_KEY = "envelope_protection"
+
+
+@dataclass(frozen=True)
+class EnvelopeProtectionConfig:
+    """Which protections run and the limiter's margins.
+
+    The pull limit is the autopilot's own ``max_load_factor_g`` (7 g on the f16, 3 g inside
+    the 10 g over-g termination for overshoot); the push limit is ``min_load_factor_g``.
+    """
+
+    ground: bool = True
+    g_limit: bool = True
+    low_speed: bool = True
+    #: Push limit (g); the termination is at the profile's ``min_load_factor_g`` (-4 g).
+    min_load_factor_g: float = -1.0
+    #: How far the stick may move from last step's per g of margin left to a limit, in units
+    #: of the autopilot's scheduled stick per g at the present airspeed (see the module doc).
+    stick_per_g_margin: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not self.min_load_factor_g < 1.0:
+            raise ConfigError(
+                f"envelope protection: min_load_factor_g must be below 1 g, got"
+                f" {self.min_load_factor_g}"
+            )
+        if not 0.0 < self.stick_per_g_margin <= 10.0:
+            raise ConfigError(
+                f"envelope protection: stick_per_g_margin must be in (0, 10], got"
+                f" {self.stick_per_g_margin}"
+            )
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "protection"
+                  ) -> EnvelopeProtectionConfig:
+        return from_dict(cls, dict(data), where)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+class EnvelopeProtection(AutopilotPilot):
+    """Filters one seat's actions through the protections (see the module table).
+
+    Call :meth:`reset` at the start of each engagement, then :meth:`filter` once per
+    decision step with the seat's view and the pilot's action; the loops it borrows from the
+    autopilot are re-synced to what was flown (``view.own_last_action``) every step, so a
+    ground recovery starts from the flight as it is.
+    """
+
+    name = "envelope_protection"
+
+    def __init__(self, protection: EnvelopeProtectionConfig | None = None,
+                 config: AutopilotConfig | None = None, dt_s: float | None = None) -> None:
+        super().__init__(config, dt_s)
+        self.protection = protection or EnvelopeProtectionConfig()
+        self.last_engaged: str | None = None
+        self.engaged_steps = dict.fromkeys(PROTECTIONS, 0)
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.last_engaged = None
+        self.engaged_steps = dict.fromkeys(PROTECTIONS, 0)
+
+    def fly(self, view: SeatView) -> np.ndarray:
+        # As a pilot on its own: level flight, protected (what filter does to a centred stick).
+        return self.filter(view, np.zeros(ACTION_DIM))
+
+    def filter(self, view: SeatView, action: np.ndarray) -> np.ndarray:
+        """The action to fly: ``action`` (shape (5,), in [-1, 1]) with the protections."""
+        started = self._first_time_s is not None
+        self._prepare(view)
+        s = view.own
+        inner = self.autopilot.inner
+        if started:
+            self.track(view)
+        out = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        p = self.protection
+        engaged = None
+        if p.ground and self.protections.needs_recovery(s):
+            cmd = self.protections.recovery(s, self.steering)
+            out = self.autopilot.fly(s, cmd.roll_error_rad, cmd.load_factor_g,
+                                     speed_mps=s.airspeed_mps)
+            engaged = "ground"
+        else:
+            guidance = self.config.guidance
+            if p.g_limit:
+                hi = inner.clip_load_factor(math.inf, s.roll_rate_rps)
+                if s.calibrated_airspeed_mps < guidance.low_speed_cas_mps:
+                    hi = min(hi, guidance.low_speed_load_factor_g)
+                    if s.pitch_rad > guidance.low_speed_nose_high_rad:
+                        hi = min(hi, guidance.low_speed_nose_high_load_factor_g)
+                lo = p.min_load_factor_g
+                # Velocity form: from the stick flown last step, at most `step_per_g` of
+                # stick per g of margin left (negative elevator = aft = more g); beyond a
+                # limit the bound walks the stick back by the excess.
+                step_per_g = p.stick_per_g_margin * inner.pull_per_g(s.calibrated_airspeed_mps)
+                last = view.own_last_action[_ELEVATOR]
+                g = s.load_factor_g
+                most_aft = max(last - step_per_g * (hi - g), -1.0)
+                most_fwd = min(last + step_per_g * (g - lo), 1.0)
+                elevator = min(max(out[_ELEVATOR], most_aft), max(most_fwd, most_aft))
+                # The roll-g interconnect above roll_limit_start_g: the f16's tailerons move
+                # Nz by ~4.5 g per unit of aileron, and a fast roll stopped under g adds up to
+                # 2 g; the expert's slew and authority limits bound the aileron there.
+                aileron = out[_AILERON]
+                if g > inner.config.roll_limit_start_g:
+                    slew = inner.aileron_slew_per_s(g) * self.autopilot.dt_s
+                    last_aileron = view.own_last_action[_AILERON]
+                    aileron = min(max(aileron, last_aileron - slew), last_aileron + slew)
+                    authority = inner.roll_authority(g)
+                    aileron = min(max(aileron, -authority), authority)
+                if elevator != out[_ELEVATOR] or aileron != out[_AILERON]:
+                    out[_ELEVATOR], out[_AILERON] = elevator, aileron
+                    engaged = "g_limit"
+            if p.low_speed and s.calibrated_airspeed_mps < guidance.low_energy_cas_mps:
+                floor = throttle_action(MILITARY_POWER_CMD)
+                if out[_THROTTLE] < floor or out[_SPEEDBRAKE] > 0.0:
+                    out[_THROTTLE] = max(out[_THROTTLE], floor)
+                    out[_SPEEDBRAKE] = -1.0
+                    engaged = engaged or "low_speed"
+        self.last_engaged = engaged
+        if engaged:
+            self.engaged_steps[engaged] += 1
+        return out
+
+
+class ProtectedPilot:
+    """A pilot (the ``Opponent`` protocol) whose every action goes through the protections.
+
+    ``name`` and ``uses_observation`` (and ``observation_preset``, when the pilot has one)
+    are the wrapped pilot's, so the env builds the same observation for it.
+    """
+
+    def __init__(self, pilot, protection: EnvelopeProtectionConfig | None = None) -> None:
+        self.pilot = pilot
+        self.envelope = EnvelopeProtection(protection)
+        self.name = f"{getattr(pilot, 'name', type(pilot).__name__)}+protection"
+        self.uses_observation = getattr(pilot, "uses_observation", True)
+        preset = getattr(pilot, "observation_preset", None)
+        if preset is not None:
+            self.observation_preset = preset
+
+    def reset(self, seed: int | None = None) -> None:
+        self.pilot.reset(seed)
+        self.envelope.reset(seed)
+
+    def act(self, observation: np.ndarray | None, view: SeatView) -> np.ndarray:
+        return self.envelope.filter(view, self.pilot.act(observation, view))
+
+    def track(self, view: SeatView) -> None:
+        if hasattr(self.pilot, "track"):
+            self.pilot.track(view)
