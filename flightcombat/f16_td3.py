@@ -164,7 +164,8 @@ class ProtectedActions(gym.Wrapper):
 
     def __init__(self, env: gym.Env, protection: EnvelopeProtectionConfig) -> None:
         super().__init__(env)
-        self.envelope = EnvelopeProtection(protection)
+        dt_s = 1.0 / env.unwrapped.config.decision_rate_hz
+        self.envelope = EnvelopeProtection(protection, dt_s=dt_s)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)

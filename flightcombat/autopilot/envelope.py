@@ -53,6 +53,9 @@ from flightcombat.jsbsim_env.seat import SeatView
 
 #: Military power (f16): the throttle floor of the low-speed protection.
 MILITARY_POWER_CMD = 0.5
+#: Forward stick per g of push below the FCS's zero-stick g (f16, measured at 170-300 m/s
+#: CAS after 1.5 s: +0.1 -> ~0 g, +0.2 -> -0.4..-1.2 g, +0.3 -> -1.1..-2.2 g wings level).
+PUSH_STICK_PER_G = 0.1
 #: Action indices (see flightcombat.jsbsim_env.actions).
 _THROTTLE, _SPEEDBRAKE, _ELEVATOR, _AILERON = 0, 1, 2, 4
 PROTECTIONS = ("ground", "g_limit", "low_speed")
@@ -144,31 +147,43 @@ class EnvelopeProtection(AutopilotPilot):
         else:
             guidance = self.config.guidance
             if p.g_limit:
+                g = s.load_factor_g
                 hi = inner.clip_load_factor(math.inf, s.roll_rate_rps)
+                nose_high = s.pitch_rad > guidance.low_speed_nose_high_rad
                 if s.calibrated_airspeed_mps < guidance.low_speed_cas_mps:
                     hi = min(hi, guidance.low_speed_load_factor_g)
-                    if s.pitch_rad > guidance.low_speed_nose_high_rad:
-                        hi = min(hi, guidance.low_speed_nose_high_load_factor_g)
+                if nose_high and s.calibrated_airspeed_mps < guidance.low_energy_cas_mps:
+                    # Slow and nose high: let the nose fall before the speed is gone (a
+                    # pilot pushing at 60 deg and 65 m/s CAS still stalled, measured).
+                    hi = min(hi, guidance.low_speed_nose_high_load_factor_g)
                 lo = p.min_load_factor_g
                 # Velocity form: from the stick flown last step, at most `step_per_g` of
                 # stick per g of margin left (negative elevator = aft = more g); beyond a
                 # limit the bound walks the stick back by the excess.
                 step_per_g = p.stick_per_g_margin * inner.pull_per_g(s.calibrated_airspeed_mps)
                 last = view.own_last_action[_ELEVATOR]
-                g = s.load_factor_g
                 most_aft = max(last - step_per_g * (hi - g), -1.0)
                 most_fwd = min(last + step_per_g * (g - lo), 1.0)
+                # Pushing, the g follows a held stick seconds later: bound the stick itself
+                # at the push that holds the limit (f16, measured at 170-300 m/s CAS: ~0.1
+                # of forward stick per g below the FCS's zero-stick g).
+                fcs_g = math.cos(s.pitch_rad) * math.cos(s.roll_rad)
+                most_fwd = min(most_fwd, PUSH_STICK_PER_G * max(fcs_g - lo, 0.0))
                 elevator = min(max(out[_ELEVATOR], most_aft), max(most_fwd, most_aft))
-                # The roll-g interconnect above roll_limit_start_g: the f16's tailerons move
-                # Nz by ~4.5 g per unit of aileron, and a fast roll stopped under g adds up to
-                # 2 g; the expert's slew and authority limits bound the aileron there.
+                # The roll-g interconnect: the f16's tailerons move Nz by ~4.5 g per unit of
+                # aileron, and a fast roll stopped under g adds up to 2 g. Above
+                # roll_limit_start_g the expert's slew and authority limits bound the
+                # aileron; below 0 g its slowest slew does (a swing of aileron at -0.5 g
+                # took Nz to -4.7 g in 0.3 s, measured).
                 aileron = out[_AILERON]
-                if g > inner.config.roll_limit_start_g:
-                    slew = inner.aileron_slew_per_s(g) * self.autopilot.dt_s
+                if g > inner.config.roll_limit_start_g or g < 0.0:
+                    n = g if g > 0.0 else inner.config.max_load_factor_g
+                    slew = inner.aileron_slew_per_s(n) * self.autopilot.dt_s
                     last_aileron = view.own_last_action[_AILERON]
                     aileron = min(max(aileron, last_aileron - slew), last_aileron + slew)
-                    authority = inner.roll_authority(g)
-                    aileron = min(max(aileron, -authority), authority)
+                    if g > 0.0:
+                        authority = inner.roll_authority(g)
+                        aileron = min(max(aileron, -authority), authority)
                 if elevator != out[_ELEVATOR] or aileron != out[_AILERON]:
                     out[_ELEVATOR], out[_AILERON] = elevator, aileron
                     engaged = "g_limit"
@@ -191,9 +206,10 @@ class ProtectedPilot:
     are the wrapped pilot's, so the env builds the same observation for it.
     """
 
-    def __init__(self, pilot, protection: EnvelopeProtectionConfig | None = None) -> None:
+    def __init__(self, pilot, protection: EnvelopeProtectionConfig | None = None,
+                 dt_s: float | None = None) -> None:
         self.pilot = pilot
-        self.envelope = EnvelopeProtection(protection)
+        self.envelope = EnvelopeProtection(protection, dt_s=dt_s)
         self.name = f"{getattr(pilot, 'name', type(pilot).__name__)}+protection"
         self.uses_observation = getattr(pilot, "uses_observation", True)
         preset = getattr(pilot, "observation_preset", None)

@@ -76,9 +76,10 @@ class PolicyOpponent:
                 f" {ACTION_DIM}"
             )
         self.name = f"policy:{self.path}"
-        self.envelope = self._envelope(protection)
+        self.envelope = self._envelope(protection, config)
 
-    def _envelope(self, protection: bool | str) -> EnvelopeProtection | None:
+    def _envelope(self, protection: bool | str, config: DogfightConfig | None
+                  ) -> EnvelopeProtection | None:
         if protection not in ("auto", True, False):
             raise ValueError(f"protection must be 'auto', True or False, got {protection!r}")
         settings = self.policy.metadata.get(METADATA_KEY)
@@ -90,7 +91,11 @@ class PolicyOpponent:
         if protection is False or (protection == "auto" and settings is None):
             return None
         where = f"{self.path}: metadata {METADATA_KEY}"
-        return EnvelopeProtection(EnvelopeProtectionConfig.from_dict(settings or {}, where))
+        # The decision step from the env's config, not learnt from the first two views: the
+        # same start then flies the same way whatever the protection flew before.
+        dt_s = 1.0 / (config or DogfightConfig()).decision_rate_hz
+        return EnvelopeProtection(EnvelopeProtectionConfig.from_dict(settings or {}, where),
+                                  dt_s=dt_s)
 
     def reset(self, seed: int | None = None) -> None:
         if self.envelope is not None:

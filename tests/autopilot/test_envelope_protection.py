@@ -100,7 +100,7 @@ def test_a_full_push_over_gs_bare_and_stops_at_the_push_limit_protected(eng):
     assert out_bare.reason == "over_g", out_bare
     g, _, out = fly(eng, ProtectedPilot(StickPilot(push)), start, 10.0)
     assert not out.terminated, out
-    assert g.min() > -3.0, g.min()  # measured -2.3 g; the termination is at -4 g
+    assert g.min() > -2.0, g.min()  # measured -1.2 g; the termination is at -4 g
 
 
 PUSH_INTO_DIVE = [0.0, -1.0, 0.15, 0.0, 0.0]
@@ -115,6 +115,52 @@ def test_a_pilot_pushing_into_the_ground_hits_the_floor_bare_and_is_recovered_pr
     assert not out.terminated, out
     assert alt.min() > 300.0  # the hard deck
     assert pilot.envelope.engaged_steps["ground"] > 0
+
+
+class RollingPush(StickPilot):
+    """Half forward stick, nose low, swinging the aileron: the tailerons add negative g."""
+
+    def __init__(self):
+        self.k = 0
+
+    def reset(self, seed=None):
+        self.k = 0
+
+    def act(self, observation, view):
+        self.k += 1
+        return np.array([-1.0, 1.0, 0.6, 0.0, 1.0 if (self.k // 3) % 2 == 0 else -1.0])
+
+
+def test_aileron_swings_under_negative_g_are_slewed(eng):
+    start = InitialCondition(0.0, 0.0, 6000.0, 0.0, 250.0)
+    _, _, out_bare = fly(eng, RollingPush(), start, 10.0)
+    assert out_bare.reason == "over_g", out_bare
+    g, _, out = fly(eng, ProtectedPilot(RollingPush()), start, 10.0)
+    assert not out.terminated, out
+    assert g.min() > -2.5, g.min()
+
+
+class HoldClimb(StickPilot):
+    """Idle power, the nose pulled up to a 60 deg climb and held there."""
+
+    def __init__(self):
+        pass
+
+    def act(self, observation, view):
+        error = np.radians(60.0) - view.own.pitch_rad
+        return np.array([-1.0, -1.0, float(np.clip(-2.0 * error, -1.0, 1.0)), 0.0, 0.0])
+
+
+def test_slow_and_nose_high_the_pull_is_capped_and_the_throttle_floored(eng):
+    # Bare, the held climb stalls in ~14 s (measured); behind the protection the nose falls
+    # and the throttle comes up before the speed is gone.
+    start = InitialCondition(0.0, 0.0, 4000.0, 0.0, 200.0)
+    _, _, out_bare = fly(eng, HoldClimb(), start, 40.0)
+    assert out_bare.reason == "stall", out_bare
+    pilot = ProtectedPilot(HoldClimb())
+    _, _, out = fly(eng, pilot, start, 40.0)
+    assert not out.terminated, out
+    assert pilot.envelope.engaged_steps["low_speed"] > 0
 
 
 def test_inside_the_envelope_the_action_passes_through_unchanged(eng):

@@ -124,3 +124,23 @@ def test_bad_protection_metadata_names_the_file(tmp_path):
         with pytest.raises(ValueError, match=match) as err:
             PolicyOpponent(path)
         assert "bad.pt" in str(err.value)
+
+
+def test_a_protected_policy_flies_a_start_the_same_whatever_it_flew_before():
+    from pathlib import Path
+
+    from flightcombat.jsbsim_env.engagement import DogfightConfig
+    from flightcombat.jsbsim_env.opponents import LevelTurnOpponent
+    from flightcombat.jsbsim_env.runner import fly_engagement
+
+    clone = Path(__file__).resolve().parents[2] / "models" / "bc_opponent.pt"
+    config = DogfightConfig(max_duration_s=15.0, observation="extended")
+    used = PolicyOpponent(clone, config, protection=True)
+    fly_engagement(used, LevelTurnOpponent(), config, seed=5, start="defensive")
+    results = []
+    for pilot in (used, PolicyOpponent(clone, config, protection=True)):
+        on_step_g = []
+        r = fly_engagement(pilot, LevelTurnOpponent(), config, seed=7, start="offensive",
+                           on_step=lambda e, g=on_step_g: g.append(e.views[0].own.load_factor_g))
+        results.append((r.reason, r.steps, on_step_g))
+    assert results[0] == results[1]
