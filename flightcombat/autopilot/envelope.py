@@ -134,12 +134,19 @@ class EnvelopeProtection(AutopilotPilot):
         self._prepare(view)
         s = view.own
         inner = self.autopilot.inner
-        if started:
+        # The loops borrowed for a recovery follow the flight the pilot flies, so that a
+        # recovery starts from it; while they fly it themselves their memory is their own.
+        if started and self.last_engaged != "ground":
             self.track(view)
         out = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         p = self.protection
         engaged = None
         if p.ground and self.protections.needs_recovery(s):
+            if self.last_engaged != "ground":
+                # Taking over: no bumpless start of the pull from the pilot's stick. The
+                # integrator tracked a push the pilot held (0.5 of forward stick, inverted at
+                # 376 m/s CAS) and a recovery that unwound it slowly pushed to -4 g, measured.
+                inner.load_factor_pid.reset()
             cmd = self.protections.recovery(s, self.steering)
             out = self.autopilot.fly(s, cmd.roll_error_rad, cmd.load_factor_g,
                                      speed_mps=s.airspeed_mps)
