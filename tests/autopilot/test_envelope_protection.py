@@ -56,18 +56,24 @@ def fly(eng, pilot, start, seconds):
     return np.array(g), np.array(alt), out
 
 
-class RollingPull(StickPilot):
-    """Full aft stick, full aileron reversed every second: a roll stopped under g adds g."""
+class AileronSwing(StickPilot):
+    """Holds throttle, brake and elevator; full aileron, reversed every ``period`` steps."""
 
-    def __init__(self):
-        self.k = 0
+    def __init__(self, throttle, brake, elevator, period):
+        self.fixed, self.period, self.k = (throttle, brake, elevator), period, 0
 
     def reset(self, seed=None):
         self.k = 0
 
     def act(self, observation, view):
         self.k += 1
-        return np.array([0.0, -1.0, -1.0, 0.0, 1.0 if (self.k // 10) % 2 == 0 else -1.0])
+        aileron = 1.0 if (self.k // self.period) % 2 == 0 else -1.0
+        return np.array([*self.fixed, 0.0, aileron])
+
+
+def RollingPull():
+    """Full aft stick, full aileron reversed every second: a roll stopped under g adds g."""
+    return AileronSwing(0.0, -1.0, -1.0, 10)
 
 
 FAST = InitialCondition(0.0, 0.0, 4000.0, 0.0, 370.0)
@@ -117,18 +123,10 @@ def test_a_pilot_pushing_into_the_ground_hits_the_floor_bare_and_is_recovered_pr
     assert pilot.envelope.engaged_steps["ground"] > 0
 
 
-class RollingPush(StickPilot):
-    """Half forward stick, nose low, swinging the aileron: the tailerons add negative g."""
-
-    def __init__(self):
-        self.k = 0
-
-    def reset(self, seed=None):
-        self.k = 0
-
-    def act(self, observation, view):
-        self.k += 1
-        return np.array([-1.0, 1.0, 0.6, 0.0, 1.0 if (self.k // 3) % 2 == 0 else -1.0])
+def RollingPush():
+    """Half forward stick, speedbrake out, the aileron swung every 0.3 s: the tailerons add
+    negative g."""
+    return AileronSwing(-1.0, 1.0, 0.6, 3)
 
 
 def test_aileron_swings_under_negative_g_are_slewed(eng):
