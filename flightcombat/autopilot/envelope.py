@@ -19,7 +19,10 @@ the same between a pilot's action and the env, with the autopilot expert's own l
 |            | at low speed) or the push limit; above 4 g,    | 4 g the aileron slews and reaches|
 |            | the aileron moves faster or further than the   | only as far as the expert's      |
 |            | expert's roll-g interconnect allows            | roll-g interconnect allows       |
-| `low_speed`| calibrated airspeed under the low-energy speed | throttle at least military power |
+| `low_speed`| calibrated airspeed under the low-energy speed | throttle at least military power;|
+|            | or, nose high, the stall speed less than       | zooming, full burner (and the g  |
+|            | ``zoom_lead_s`` of deceleration away (zooming) | limiter caps the pull: the nose  |
+|            |                                                | falls)                           |
 
 Only the axes a protection needs are touched: under the g limiter the pilot keeps throttle,
 brake and rudder. ``last_engaged`` names the protection that changed the last
@@ -50,9 +53,12 @@ from flightcombat.autopilot.maneuvers import AutopilotPilot
 from flightcombat.config import ConfigError, from_dict
 from flightcombat.jsbsim_env.actions import ACTION_DIM, throttle_action
 from flightcombat.jsbsim_env.seat import SeatView
+from flightcombat.jsbsim_env.units import STANDARD_GRAVITY_MPS2 as G
 
-#: Military power (f16): the throttle floor of the low-speed protection.
+#: Military power and full afterburner (f16): the throttle floors of the low-speed protection.
 MILITARY_POWER_CMD = 0.5
+FULL_BURNER_CMD = 1.0
+
 #: Forward stick per g of push below the FCS's zero-stick g (f16, measured at 170-300 m/s
 #: CAS after 1.5 s: +0.1 -> ~0 g, +0.2 -> -0.4..-1.2 g, +0.3 -> -1.1..-2.2 g wings level).
 PUSH_STICK_PER_G = 0.1
@@ -76,6 +82,11 @@ class EnvelopeProtectionConfig:
     low_speed: bool = True
     #: Push limit (g); the termination is at the profile's ``min_load_factor_g`` (-4 g).
     min_load_factor_g: float = -1.0
+    #: Nose high, the protection acts when the stall speed is less than this many seconds
+    #: of the climb's deceleration away.
+    zoom_lead_s: float = 10.0
+    #: The pull (g) that brings the nose down, lift vector to the ground, in a zoom recovery.
+    zoom_recovery_g: float = 2.0
     #: How far the stick may move from last step's per g of margin left to a limit, in units
     #: of the autopilot's scheduled stick per g at the present airspeed (see the module doc).
     stick_per_g_margin: float = 1.0
@@ -85,6 +96,15 @@ class EnvelopeProtectionConfig:
             raise ConfigError(
                 f"envelope protection: min_load_factor_g must be below 1 g, got"
                 f" {self.min_load_factor_g}"
+            )
+        if not 0.0 <= self.zoom_lead_s <= 60.0:
+            raise ConfigError(
+                f"envelope protection: zoom_lead_s must be in [0, 60] s, got {self.zoom_lead_s}"
+            )
+        if not 0.5 <= self.zoom_recovery_g <= 6.0:
+            raise ConfigError(
+                f"envelope protection: zoom_recovery_g must be in [0.5, 6] g, got"
+                f" {self.zoom_recovery_g}"
             )
         if not 0.0 < self.stick_per_g_margin <= 10.0:
             raise ConfigError(
@@ -118,9 +138,13 @@ class EnvelopeProtection(AutopilotPilot):
         self.protection = protection or EnvelopeProtectionConfig()
         self.last_engaged: str | None = None
         self.engaged_steps = dict.fromkeys(PROTECTIONS, 0)
+        self._zoom_recovering = False
+        self._recovering_last = False
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
+        self._zoom_recovering = False
+        self._recovering_last = False
         self.last_engaged = None
         self.engaged_steps = dict.fromkeys(PROTECTIONS, 0)
 
@@ -136,13 +160,29 @@ class EnvelopeProtection(AutopilotPilot):
         inner = self.autopilot.inner
         # The loops borrowed for a recovery follow the flight the pilot flies, so that a
         # recovery starts from it; while they fly it themselves their memory is their own.
-        if started and self.last_engaged != "ground":
+        if started and not self._recovering_last:
             self.track(view)
         out = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         p = self.protection
         engaged = None
+        guidance = self.config.guidance
+        cas = s.calibrated_airspeed_mps
+        # Nose high with the speed running out: at the climb's deceleration (g sin(pitch))
+        # the stall speed is less than `zoom_lead_s` away, or the speed is already under the
+        # low-energy one. The pull is capped so the nose falls and the throttle goes to full
+        # burner; under the low-speed CAS the nose is brought down (lift vector down at
+        # `zoom_recovery_g`) until it is below the horizon. A zoom to 11 km hung at 60-70 deg
+        # of pitch for 20 s, the speed bleeding 2-3 m/s each second, and stalled (measured).
+        stall_margin_mps = cas - view.own_profile.limits.min_airspeed_mps
+        zooming = s.pitch_rad > guidance.low_speed_nose_high_rad and (
+            cas < guidance.low_energy_cas_mps
+            or stall_margin_mps < G * math.sin(s.pitch_rad) * p.zoom_lead_s)
+        if self._zoom_recovering:
+            self._zoom_recovering = s.pitch_rad > 0.0
+        elif p.low_speed and zooming and cas < guidance.low_speed_cas_mps:
+            self._zoom_recovering = True
         if p.ground and self.protections.needs_recovery(s):
-            if self.last_engaged != "ground":
+            if not self._recovering_last:
                 # Taking over: no bumpless start of the pull from the pilot's stick. The
                 # integrator tracked a push the pilot held (0.5 of forward stick, inverted at
                 # 376 m/s CAS) and a recovery that unwound it slowly pushed to -4 g, measured.
@@ -151,17 +191,20 @@ class EnvelopeProtection(AutopilotPilot):
             out = self.autopilot.fly(s, cmd.roll_error_rad, cmd.load_factor_g,
                                      speed_mps=s.airspeed_mps)
             engaged = "ground"
+        elif self._zoom_recovering:
+            if not self._recovering_last:
+                inner.load_factor_pid.reset()
+            cmd = self.steering.lift_command(s, (0.0, 0.0, -p.zoom_recovery_g * G))
+            out = self.autopilot.fly(s, cmd.roll_error_rad, cmd.load_factor_g,
+                                     throttle_cmd=FULL_BURNER_CMD)
+            engaged = "low_speed"
         else:
-            guidance = self.config.guidance
             if p.g_limit:
                 g = s.load_factor_g
                 hi = inner.clip_load_factor(math.inf, s.roll_rate_rps)
-                nose_high = s.pitch_rad > guidance.low_speed_nose_high_rad
                 if s.calibrated_airspeed_mps < guidance.low_speed_cas_mps:
                     hi = min(hi, guidance.low_speed_load_factor_g)
-                if nose_high and s.calibrated_airspeed_mps < guidance.low_energy_cas_mps:
-                    # Slow and nose high: let the nose fall before the speed is gone (a
-                    # pilot pushing at 60 deg and 65 m/s CAS still stalled, measured).
+                if zooming:
                     hi = min(hi, guidance.low_speed_nose_high_load_factor_g)
                 lo = p.min_load_factor_g
                 # Velocity form: from the stick flown last step, at most `step_per_g` of
@@ -194,13 +237,16 @@ class EnvelopeProtection(AutopilotPilot):
                 if elevator != out[_ELEVATOR] or aileron != out[_AILERON]:
                     out[_ELEVATOR], out[_AILERON] = elevator, aileron
                     engaged = "g_limit"
-            if p.low_speed and s.calibrated_airspeed_mps < guidance.low_energy_cas_mps:
-                floor = throttle_action(MILITARY_POWER_CMD)
+            if p.low_speed and (zooming or cas < guidance.low_energy_cas_mps):
+                floor = throttle_action(FULL_BURNER_CMD if zooming else MILITARY_POWER_CMD)
                 if out[_THROTTLE] < floor or out[_SPEEDBRAKE] > 0.0:
                     out[_THROTTLE] = max(out[_THROTTLE], floor)
                     out[_SPEEDBRAKE] = -1.0
                     engaged = engaged or "low_speed"
         self.last_engaged = engaged
+        # The loops flew this step themselves (a recovery), or the pilot did.
+        self._recovering_last = engaged == "ground" or (
+            engaged == "low_speed" and self._zoom_recovering)
         if engaged:
             self.engaged_steps[engaged] += 1
         return out

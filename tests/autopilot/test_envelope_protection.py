@@ -190,5 +190,7 @@ def test_config_errors_name_the_key():
         EnvelopeProtectionConfig.from_dict({"g_limt": True})
     with pytest.raises(ConfigError, match="min_load_factor_g"):
         EnvelopeProtectionConfig(min_load_factor_g=2.0)
+    with pytest.raises(ConfigError, match="zoom_recovery_g"):
+        EnvelopeProtectionConfig.from_dict({"zoom_recovery_g": 0.0})
     cfg = EnvelopeProtectionConfig.from_dict({"ground": False})
     assert EnvelopeProtectionConfig.from_dict(cfg.to_dict()) == cfg
