@@ -11,9 +11,10 @@ the same between a pilot's action and the env, with the autopilot expert's own l
 | protection | engaged when                                   | what it does to the action       |
 |------------|------------------------------------------------|----------------------------------|
 | `ground`   | the height left above the hard deck is under   | replaced by the expert's ground  |
-|            | the margin + the height a roll-out and pull-up | recovery: lift vector up at the  |
-|            | would lose (:class:`Protections`)              | recovery g, until climbing with  |
-|            |                                                | the margin restored              |
+|            | ``ground_margin_m`` + the height a roll-out    | recovery: lift vector up at the  |
+|            | and pull-up would lose (:class:`Protections`)  | recovery g (idle and brake while |
+|            |                                                | diving), until climbing with the |
+|            |                                                | margin restored                  |
 | `g_limit`  | the stick would take the g past the limit (the | the elevator moves at most as    |
 |            | expert's, lowered while rolling fast, capped   | far as the g margin allows; above|
 |            | at low speed) or the push limit; above 4 g,    | 4 g the aileron slews and reaches|
@@ -49,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from flightcombat.autopilot.config import AutopilotConfig
+from flightcombat.autopilot.guidance import Protections
 from flightcombat.autopilot.maneuvers import AutopilotPilot
 from flightcombat.config import ConfigError, from_dict
 from flightcombat.jsbsim_env.actions import ACTION_DIM, throttle_action
@@ -82,6 +84,9 @@ class EnvelopeProtectionConfig:
     low_speed: bool = True
     #: Push limit (g); the termination is at the profile's ``min_load_factor_g`` (-4 g).
     min_load_factor_g: float = -1.0
+    #: Height kept above the hard deck by the ground recovery (m): it starts when the height
+    #: left is under this plus what rolling out and pulling up would lose (the expert: 600).
+    ground_margin_m: float = 1200.0
     #: Nose high, the protection acts when the stall speed is less than this many seconds
     #: of the climb's deceleration away.
     zoom_lead_s: float = 10.0
@@ -96,6 +101,11 @@ class EnvelopeProtectionConfig:
             raise ConfigError(
                 f"envelope protection: min_load_factor_g must be below 1 g, got"
                 f" {self.min_load_factor_g}"
+            )
+        if not 0.0 <= self.ground_margin_m <= 5000.0:
+            raise ConfigError(
+                f"envelope protection: ground_margin_m must be in [0, 5000] m, got"
+                f" {self.ground_margin_m}"
             )
         if not 0.0 <= self.zoom_lead_s <= 60.0:
             raise ConfigError(
@@ -148,6 +158,15 @@ class EnvelopeProtection(AutopilotPilot):
         self.last_engaged = None
         self.engaged_steps = dict.fromkeys(PROTECTIONS, 0)
 
+    def _build(self, view: SeatView, dt_s: float) -> None:
+        super()._build(view, dt_s)
+        # The expert's ground margin, widened: the expert never dives at the floor rolling,
+        # a learned pilot does (it caught one 2.4 s late, measured).
+        guidance = dataclasses.replace(self.config.guidance,
+                                       recovery_margin_m=self.protection.ground_margin_m)
+        self.protections = Protections(guidance, view.own_profile.limits.altitude_floor_m,
+                                       self.config.inner.max_load_factor_g)
+
     def fly(self, view: SeatView) -> np.ndarray:
         # As a pilot on its own: level flight, protected (what filter does to a centred stick).
         return self.filter(view, np.zeros(ACTION_DIM))
@@ -188,8 +207,15 @@ class EnvelopeProtection(AutopilotPilot):
                 # 376 m/s CAS) and a recovery that unwound it slowly pushed to -4 g, measured.
                 inner.load_factor_pid.reset()
             cmd = self.protections.recovery(s, self.steering)
-            out = self.autopilot.fly(s, cmd.roll_error_rad, cmd.load_factor_g,
-                                     speed_mps=s.airspeed_mps)
+            if s.v_up_mps < 0.0:
+                # Still diving: idle and the brake out, or the dive's speed gain widens the
+                # pull-out (a rolling dive at full power went from 320 to 430 m/s CAS while
+                # pulling 6 g, into the floor, measured).
+                out = self.autopilot.fly(s, cmd.roll_error_rad, cmd.load_factor_g,
+                                         throttle_cmd=0.0, speedbrake=True)
+            else:
+                out = self.autopilot.fly(s, cmd.roll_error_rad, cmd.load_factor_g,
+                                         speed_mps=s.airspeed_mps)
             engaged = "ground"
         elif self._zoom_recovering:
             if not self._recovering_last:

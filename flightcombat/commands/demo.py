@@ -93,7 +93,9 @@ def _fly(args: argparse.Namespace, config, blue_name: str, red_name: str, start:
 
     blue, red = make_opponent(blue_name, config), make_opponent(red_name, config)
     names = (_label(blue_name), _label(red_name))
-    print(f"JSBSim F-16 1v1: blue {names[0]} vs red {names[1]}, {start} start, seed {seed}")
+    shown = [f"{n} (behind envelope protection)" if getattr(p, "envelope", None) else n
+             for n, p in zip(names, (blue, red), strict=True)]
+    print(f"JSBSim F-16 1v1: blue {shown[0]} vs red {shown[1]}, {start} start, seed {seed}")
     rrd = acmi = None
     if not args.no_replay:
         args.out.mkdir(parents=True, exist_ok=True)

@@ -190,6 +190,8 @@ def test_config_errors_name_the_key():
         EnvelopeProtectionConfig.from_dict({"g_limt": True})
     with pytest.raises(ConfigError, match="min_load_factor_g"):
         EnvelopeProtectionConfig(min_load_factor_g=2.0)
+    with pytest.raises(ConfigError, match="ground_margin_m"):
+        EnvelopeProtectionConfig(ground_margin_m=-1.0)
     with pytest.raises(ConfigError, match="zoom_recovery_g"):
         EnvelopeProtectionConfig.from_dict({"zoom_recovery_g": 0.0})
     cfg = EnvelopeProtectionConfig.from_dict({"ground": False})
