@@ -82,8 +82,10 @@ def test_bad_config_keys_name_themselves(doc, match):
         setup_from_doc({"trainer": "f16_td3", **doc})
 
 
-def test_the_shipped_config_is_valid(tmp_path, monkeypatch):
-    setup = setup_from_doc(load_toml(REPO / "configs" / "f16_vs_bc.toml"))
+@pytest.mark.parametrize("name", ["f16_vs_bc.toml", "f16_vs_bc_protected.toml"])
+def test_the_shipped_config_is_valid(tmp_path, monkeypatch, name):
+    setup = setup_from_doc(load_toml(REPO / "configs" / name))
+    assert (setup.protection is not None) == ("protected" in name)
     assert setup.curriculum.stages[-1] == "policy:models/bc_opponent.pt"
     assert setup.train.torch_threads == 1
     monkeypatch.chdir(REPO)  # its paths are relative to the repository
