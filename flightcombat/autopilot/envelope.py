@@ -52,7 +52,7 @@ import numpy as np
 from flightcombat.autopilot.config import AutopilotConfig
 from flightcombat.autopilot.guidance import Protections
 from flightcombat.autopilot.maneuvers import AutopilotPilot
-from flightcombat.config import ConfigError, from_dict
+from flightcombat.config import check_range, from_dict
 from flightcombat.jsbsim_env.actions import ACTION_DIM, throttle_action
 from flightcombat.jsbsim_env.seat import SeatView
 from flightcombat.jsbsim_env.units import STANDARD_GRAVITY_MPS2 as G
@@ -97,30 +97,14 @@ class EnvelopeProtectionConfig:
     stick_per_g_margin: float = 1.0
 
     def __post_init__(self) -> None:
-        if not self.min_load_factor_g < 1.0:
-            raise ConfigError(
-                f"envelope protection: min_load_factor_g must be below 1 g, got"
-                f" {self.min_load_factor_g}"
-            )
-        if not 0.0 <= self.ground_margin_m <= 5000.0:
-            raise ConfigError(
-                f"envelope protection: ground_margin_m must be in [0, 5000] m, got"
-                f" {self.ground_margin_m}"
-            )
-        if not 0.0 <= self.zoom_lead_s <= 60.0:
-            raise ConfigError(
-                f"envelope protection: zoom_lead_s must be in [0, 60] s, got {self.zoom_lead_s}"
-            )
-        if not 0.5 <= self.zoom_recovery_g <= 6.0:
-            raise ConfigError(
-                f"envelope protection: zoom_recovery_g must be in [0.5, 6] g, got"
-                f" {self.zoom_recovery_g}"
-            )
-        if not 0.0 < self.stick_per_g_margin <= 10.0:
-            raise ConfigError(
-                f"envelope protection: stick_per_g_margin must be in (0, 10], got"
-                f" {self.stick_per_g_margin}"
-            )
+        w = "protection"
+        # A push limit at or above 0 g would forbid unloading; the termination is at -4 g.
+        check_range(f"{w}.min_load_factor_g", self.min_load_factor_g, -4.0, 0.0)
+        check_range(f"{w}.ground_margin_m", self.ground_margin_m, 0.0, 5000.0)
+        check_range(f"{w}.zoom_lead_s", self.zoom_lead_s, 0.0, 60.0)
+        check_range(f"{w}.zoom_recovery_g", self.zoom_recovery_g, 0.5, 6.0)
+        check_range(f"{w}.stick_per_g_margin", self.stick_per_g_margin, 0.0, 10.0,
+                    low_open=True)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "protection"
@@ -136,8 +120,8 @@ class EnvelopeProtection(AutopilotPilot):
 
     Call :meth:`reset` at the start of each engagement, then :meth:`filter` once per
     decision step with the seat's view and the pilot's action; the loops it borrows from the
-    autopilot are re-synced to what was flown (``view.own_last_action``) every step, so a
-    ground recovery starts from the flight as it is.
+    autopilot are re-synced to what was flown (``view.own_last_action``) on every step the
+    pilot flew, so a recovery starts from the flight as it is.
     """
 
     name = "envelope_protection"
