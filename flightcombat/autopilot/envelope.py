@@ -212,7 +212,7 @@ class EnvelopeProtection(AutopilotPilot):
             if p.g_limit:
                 g = s.load_factor_g
                 hi = inner.clip_load_factor(math.inf, s.roll_rate_rps)
-                if s.calibrated_airspeed_mps < guidance.low_speed_cas_mps:
+                if cas < guidance.low_speed_cas_mps:
                     hi = min(hi, guidance.low_speed_load_factor_g)
                 if zooming:
                     hi = min(hi, guidance.low_speed_nose_high_load_factor_g)
@@ -220,7 +220,7 @@ class EnvelopeProtection(AutopilotPilot):
                 # Velocity form: from the stick flown last step, at most `step_per_g` of
                 # stick per g of margin left (negative elevator = aft = more g); beyond a
                 # limit the bound walks the stick back by the excess.
-                step_per_g = p.stick_per_g_margin * inner.pull_per_g(s.calibrated_airspeed_mps)
+                step_per_g = p.stick_per_g_margin * inner.pull_per_g(cas)
                 last = view.own_last_action[_ELEVATOR]
                 most_aft = max(last - step_per_g * (hi - g), -1.0)
                 most_fwd = min(last + step_per_g * (g - lo), 1.0)
