@@ -95,7 +95,8 @@ class F16DogfightEnv(gym.Env):
     Default: the study's AA/ATA reward each step (range < 100 m: -10; 100 m-2 km with
     AA < 60 deg and ATA < 30 deg: +1; ATA > 120 deg and AA > 150 deg: -1; else 0) plus events
     (kill +100, killed -100, own crash or limit violation -100). Optional: potential-based
-    posture shaping, altitude safety.
+    posture shaping, altitude safety, and the gun's hits as they land (``damage``: health
+    dealt and taken, each scaled).
 
     ## Starting State
 

@@ -12,6 +12,8 @@ the step's :class:`Outcome` from this seat's point of view.
 | `posture`   | off     | potential-based shaping ``gamma * phi(s') - phi(s)`` with          |
 |             |         | ``phi = -(AA + ATA) / pi`` (Ng et al. 1999: leaves optima alone)  |
 | `altitude`  | off     | ``-scale * (1 - h / safe_altitude)`` below ``safe_altitude_m``     |
+| `damage`    | off     | ``dealt * (target health lost this step) + taken * (own health    |
+|             |         | lost)``: the gun's hits as they land, a kill paid by the round     |
 """
 
 from __future__ import annotations
@@ -163,11 +165,40 @@ class AltitudeSafety:
 
 
 @dataclass
+class DamageConfig:
+    """Health is 1.0 intact and 0 destroyed, so ``dealt`` is what a whole kill pays in hits."""
+
+    enabled: bool = False
+    dealt: float = 100.0
+    taken: float = -100.0
+
+
+class DamageReward:
+    """Pays each step's hits: the kill event alone pays only the last round of a burst, and a
+    burst that leaves the target at 0.1 health is worth nothing to a learner without it."""
+
+    def __init__(self, cfg: DamageConfig) -> None:
+        self.cfg = cfg
+        self._own_health = 1.0
+        self._target_health = 1.0
+
+    def reset(self, view: SeatView) -> None:
+        self._own_health, self._target_health = view.own_health, view.target_health
+
+    def __call__(self, view: SeatView, outcome: SeatOutcome) -> float:
+        dealt = self._target_health - view.target_health
+        taken = self._own_health - view.own_health
+        self._own_health, self._target_health = view.own_health, view.target_health
+        return self.cfg.dealt * dealt + self.cfg.taken * taken
+
+
+@dataclass
 class RewardConfig:
     advantage: AdvantageConfig = field(default_factory=AdvantageConfig)
     events: EventsConfig = field(default_factory=EventsConfig)
     posture: PostureConfig = field(default_factory=PostureConfig)
     altitude: AltitudeConfig = field(default_factory=AltitudeConfig)
+    damage: DamageConfig = field(default_factory=DamageConfig)
 
     def __post_init__(self) -> None:
         check_range("reward.posture.gamma", self.posture.gamma, 0.0, 1.0)
@@ -190,4 +221,6 @@ def build_reward_terms(cfg: RewardConfig) -> list[RewardTerm]:
         terms.append(PostureShaping(cfg.posture))
     if cfg.altitude.enabled:
         terms.append(AltitudeSafety(cfg.altitude))
+    if cfg.damage.enabled:
+        terms.append(DamageReward(cfg.damage))
     return terms
