@@ -8,7 +8,10 @@ copies of the learner itself (``policy:`` files under ``RUN_DIR/snapshots/``) jo
 training opponents: a share ``snapshot_share`` of the training episodes is flown against a
 past self drawn uniformly from the latest ``max_snapshots``, the rest against the last stage,
 and a new snapshot is taken every ``snapshot_every_validations`` rounds. Validation stays
-against the last stage, so the headline figure keeps meaning the same thing.
+against the last stage, so the headline figure keeps meaning the same thing. With
+``review_share`` above 0, that share of the training episodes from stage 2 on is flown
+against the stages already beaten (drawn uniformly), so a learner moved on from an opponent
+it is also evaluated against does not forget how it beat it.
 
 Why a hook: :mod:`flightcombat.td3` knows Gymnasium spaces, not aircraft. The trainer calls
 :class:`OpponentCurriculum` through the generic ``TrainingHook`` protocol, and the opponent
@@ -47,6 +50,7 @@ class CurriculumConfig:
         max_snapshots: past selves kept in the pool once the last stage is beaten (0: none).
         snapshot_every_validations: validation rounds between two snapshots.
         snapshot_share: share of training episodes flown against a past self.
+        review_share: share of training episodes flown against the stages already beaten.
     """
 
     stages: tuple[str, ...] = ("policy:models/bc_opponent.pt",)
@@ -54,6 +58,7 @@ class CurriculumConfig:
     max_snapshots: int = 5
     snapshot_every_validations: int = 2
     snapshot_share: float = 0.3
+    review_share: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.stages:
@@ -62,6 +67,11 @@ class CurriculumConfig:
         check_range("curriculum.max_snapshots", self.max_snapshots, 0, 1000)
         check_range("curriculum.snapshot_every_validations", self.snapshot_every_validations, 1)
         check_range("curriculum.snapshot_share", self.snapshot_share, 0.0, 1.0)
+        check_range("curriculum.review_share", self.review_share, 0.0, 1.0)
+        if self.snapshot_share + self.review_share >= 1.0:
+            raise ConfigError(
+                f"curriculum: snapshot_share ({self.snapshot_share}) + review_share"
+                f" ({self.review_share}) must leave a share for the current stage (< 1)")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> CurriculumConfig:
@@ -183,11 +193,18 @@ class OpponentCurriculum:
         """(names, weights) of the training opponents now."""
         past = self.active_snapshots() if self.graduated else []
         share = self.config.snapshot_share if past else 0.0
-        if not past or share == 0.0:
-            return [self.stage_opponent], [1.0]
+        beaten = list(self.config.stages[: self.stage])
+        review = self.config.review_share if beaten else 0.0
         if share == 1.0:
             return past, [1.0] * len(past)
-        return [self.stage_opponent, *past], [1.0 - share] + [share / len(past)] * len(past)
+        names, weights = [self.stage_opponent], [1.0 - share - review]
+        if review > 0.0:
+            names += beaten
+            weights += [review / len(beaten)] * len(beaten)
+        if share > 0.0:
+            names += past
+            weights += [share / len(past)] * len(past)
+        return names, weights
 
     def _apply(self) -> None:
         names, weights = self.training_pool()

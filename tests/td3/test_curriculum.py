@@ -160,6 +160,27 @@ def test_past_selves_join_once_the_last_stage_is_beaten(tmp_path):
     assert cur.log_fields()["curriculum_stage"] == 1.0  # = len(stages): graduated
 
 
+def test_beaten_stages_are_reviewed_beside_the_current_one_and_past_selves(tmp_path):
+    cur, env = _curriculum(tmp_path, ("straight", "level_turn", "ap_straight"),
+                           advance_win_rate=0.5, max_snapshots=1, snapshot_share=0.2,
+                           review_share=0.4)
+    cur.attach(None, env)
+    assert cur.training_pool() == (["straight"], [1.0])  # nothing beaten yet
+    cur.after_validation(0.0, 0.6, _saver, 100)
+    assert cur.training_pool() == (["level_turn", "straight"], [0.6, 0.4])
+    cur.after_validation(0.0, 0.6, _saver, 200)
+    cur.after_validation(0.0, 0.6, _saver, 300)  # graduated: a past self joins
+    names, weights = cur.training_pool()
+    assert names[:3] == ["ap_straight", "straight", "level_turn"]
+    assert names[3].startswith("policy:")
+    assert weights == pytest.approx([0.4, 0.2, 0.2, 0.2])
+
+
+def test_review_and_snapshot_shares_must_leave_room_for_the_stage():
+    with pytest.raises(ConfigError, match="review_share"):
+        CurriculumConfig(stages=("straight",), snapshot_share=0.5, review_share=0.5)
+
+
 def test_curriculum_state_round_trips_and_checks_its_stages(tmp_path):
     cur, _ = _curriculum(tmp_path, ("straight", "level_turn"))
     cur.after_validation(0.0, 1.0, _saver, 10)
