@@ -13,7 +13,7 @@ nothing here knows about datasets or learners):
 - :mod:`~flightcombat.autopilot.guidance`: pure, lead and lag pursuit, the gun solution,
   lift-vector steering, ground avoidance.
 - :mod:`~flightcombat.autopilot.maneuvers`: the maneuver library as ``Opponent`` pilots
-  (``straight``, ``level_turn``, ``climb``, ``break_turn``, ``autopilot``).
+  (``straight``, ``level_turn``, ``climb``, ``break_turn``, ``autopilot``, ``ace``).
 - :mod:`~flightcombat.autopilot.envelope`: envelope protection (g limiter, low-speed
   throttle floor, ground-collision recovery) between any raw-stick pilot and the env.
 """
@@ -36,6 +36,7 @@ from flightcombat.autopilot.guidance import (
 from flightcombat.autopilot.inner import InnerCommand, InnerLoops
 from flightcombat.autopilot.maneuvers import (
     MANEUVERS,
+    AcePilot,
     AutopilotPilot,
     BreakTurnPilot,
     ClimbPilot,
@@ -49,6 +50,7 @@ from flightcombat.autopilot.pid import PID, PIDGains
 __all__ = [
     "MANEUVERS",
     "PID",
+    "AcePilot",
     "Aim",
     "Autopilot",
     "AutopilotConfig",

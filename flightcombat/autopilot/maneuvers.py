@@ -22,6 +22,9 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 |                 | lead pursuit, hold-fire offset, gun-solution | mirrored starts: each   |
 |                 | tracking, nose-on merges, braking-curve      | seat wins ~1/6, 2/3     |
 |                 | closure, break when threatened, protections  | draws                   |
+| `ace`           | the pursuit expert with sharper gun tracking | the ace against the     |
+|                 | (:class:`AcePilot`: pointing gains, the      | expert: wins ~3/4, loses|
+|                 | whole aileron while tracking)                | 1/20 (held-out starts)  |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
 the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
@@ -31,6 +34,7 @@ the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -127,9 +131,14 @@ class AutopilotPilot:
         return self.protections.low_speed(view.own, cmd), False
 
     # -- plumbing -------------------------------------------------------------------------
+    def configure(self, config: AutopilotConfig) -> AutopilotConfig:
+        """The config this pilot flies, from the profile's (or the given) one: a subclass
+        that is a variant of another pilot's tactics changes it here."""
+        return config
+
     def _build(self, view: SeatView, dt_s: float) -> None:
         profile = view.own_profile
-        config = self._given_config or autopilot_config(profile)
+        config = self.configure(self._given_config or autopilot_config(profile))
         self.config = config
         self.autopilot = Autopilot(config, dt_s)
         self.steering = Steering(config.guidance, dt_s)
@@ -379,6 +388,34 @@ class BreakTurnPilot(PursuitExpert):
         return ap.fly(s, cmd.roll_error_rad, cmd.load_factor_g, speed_mps=self.speed_mps)
 
 
+class AcePilot(PursuitExpert):
+    """The pursuit expert with sharper gun tracking: the same tactics, with the lateral
+    pointing gain at ``LATERAL_POINTING_GAIN_PER_S`` (the expert's: 0.5), the pitch one at
+    ``PITCH_POINTING_GAIN_PER_S`` (1.2) and the whole aileron while tracking (the expert's
+    0.35, chosen to keep the sideslip of fast rolls down, cost it most of its shots).
+
+    Why a pilot of its own and not new defaults: ``autopilot`` is the opponent every policy
+    of the project is measured against, and its figures must keep meaning the same thing.
+    Measured against it (held-out starts of ``flightcombat eval``, 40 engagements of 180 s):
+    the expert wins 2 and loses 4 (34 drawn); this pilot wins ~30 and loses 2, without a
+    crash, by tracking the expert's defensive turns into the gun's 2 deg cone.
+    """
+
+    name = "ace"
+    LATERAL_POINTING_GAIN_PER_S = 1.2
+    PITCH_POINTING_GAIN_PER_S = 2.0
+    TRACKING_AILERON_LIMIT = 1.0
+
+    def configure(self, config: AutopilotConfig) -> AutopilotConfig:
+        g = config.guidance
+        guidance = dataclasses.replace(
+            g, pitch_pointing_gain_per_s=self.PITCH_POINTING_GAIN_PER_S,
+            pointing=dataclasses.replace(g.pointing, kp=self.LATERAL_POINTING_GAIN_PER_S))
+        pursuit = dataclasses.replace(config.pursuit,
+                                      tracking_aileron_limit=self.TRACKING_AILERON_LIMIT)
+        return dataclasses.replace(config, guidance=guidance, pursuit=pursuit)
+
+
 #: The maneuver library by opponent name (``flightcombat.envs.OPPONENTS`` registers them).
 MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ap_straight": StraightPilot,
@@ -386,10 +423,12 @@ MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "climb": ClimbPilot,
     "break_turn": BreakTurnPilot,
     "autopilot": PursuitExpert,
+    "ace": AcePilot,
 }
 
 __all__ = [
     "MANEUVERS",
+    "AcePilot",
     "BreakTurnPilot",
     "AutopilotPilot",
     "ClimbPilot",

@@ -1,6 +1,7 @@
 """``flightcombat bc``: clone the autopilot from demonstrations (BC, optionally DAgger).
 
-This is the room above ``bc`` and the autopilot: it hands the autopilot to DAgger as the
+This is the room above ``bc`` and the autopilot: it hands the autopilot pilot that flew the
+demonstrations (their metadata's ``expert``: ``autopilot``, or e.g. ``ace``) to DAgger as the
 expert that labels the states the clone visits (bc itself never imports the autopilot).
 It writes the model (a TD3-actor policy file whose metadata names the observation preset and
 fields, so it plugs into the env as ``policy:PATH``) and a model card beside it
@@ -14,14 +15,15 @@ import argparse
 import sys
 from pathlib import Path
 
-#: The expert the clone learns from (and that labels DAgger's states).
+#: The expert the clone learns from (and that labels DAgger's states) when the demos do not
+#: name the one that flew them.
 EXPERT = "autopilot"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "bc",
-        help="behavioural cloning (and DAgger) of the autopilot from demonstrations",
+        help="behavioural cloning (and DAgger) of the expert of the demonstrations (the autopilot)",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -108,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     demos = load_demos(args.demos)
+    # DAgger's labels must come from the pilot the demonstrations are of.
+    expert_name = demos.metadata.get("expert") or EXPERT
     env_config_dict = demos.metadata.get("env_config") or {}
     env_config = DogfightConfig.from_dict(env_config_dict) if env_config_dict else DogfightConfig()
     preset = env_config.observation
@@ -147,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
             demos.observations,
             demos.actions,
             demos.episode_ids,
-            make_opponent(EXPERT, env_config),
+            make_opponent(expert_name, env_config),
             opponents,
             env_config=env_config,
             bc_config=bc_cfg,
@@ -175,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
     metadata = {
         **observation_metadata(preset),
         "kind": "dagger" if args.dagger_rounds else "bc",
-        "expert": EXPERT,
+        "expert": expert_name,
         "env_config": env_config_dict,
         "package_version": flightcombat.__version__,
     }
@@ -186,7 +190,7 @@ def run(args: argparse.Namespace) -> int:
         names = [n for n in args.eval_opponents.split(",") if n]
         pilots = [("clone", ClonePilot(clone_policy(clone)))]
         if not args.no_expert_eval:
-            pilots.append(("expert", make_opponent(EXPERT, env_config)))
+            pilots.append(("expert", make_opponent(expert_name, env_config)))
         total = len(pilots) * len(names) * args.eval_episodes
         with tqdm(total=total, desc="closed loop", unit="ep", dynamic_ncols=True) as ebar:
             for who, pilot in pilots:
@@ -196,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
                     args.eval_episodes,
                     seed=500_000 + args.seed,
                     config=env_config,
-                    expert=make_opponent(EXPERT, env_config) if who == "clone" else None,
+                    expert=make_opponent(expert_name, env_config) if who == "clone" else None,
                     pilot_name=who,
                     progress=ebar.update,
                 )
@@ -208,6 +212,7 @@ def run(args: argparse.Namespace) -> int:
     card = {
         "model": str(args.out),
         "kind": metadata["kind"],
+        "expert": expert_name,
         "command": " ".join(["flightcombat", *sys.argv[1:]]) if sys.argv else "",
         "dataset": {
             "path": str(args.demos),

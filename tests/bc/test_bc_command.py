@@ -88,9 +88,11 @@ def test_gun_zone_weight_needs_the_extended_preset(demos_file, tmp_path, capsys)
 
 
 def test_gun_zone_weighted_dagger_with_expert_sync_on_extended_demos(tmp_path):
+    """... and DAgger labels with the expert the demos are of (here the ace)."""
     demos = tmp_path / "ext.npz"
     assert main(["demos", "--episodes", "2", "--duration", "6", "--out", str(demos),
-                 "--observation", "extended", "--noise", "0.2", "--no-progress"]) == 0
+                 "--observation", "extended", "--noise", "0.2", "--no-progress",
+                 "--expert", "ace"]) == 0
     out = tmp_path / "clone.pt"
     argv = ["bc", "--demos", str(demos), "--out", str(out), "--epochs", "3", "--hidden", "16",
             "--gun-zone-weight", "10", "--gun-zone-angle-deg", "20", "--dagger-rounds", "1",
@@ -102,3 +104,4 @@ def test_gun_zone_weighted_dagger_with_expert_sync_on_extended_demos(tmp_path):
     assert card["bc_config"]["gun_zone_angle_deg"] == 20.0
     assert card["dagger_rounds"][1]["beta"] == 0.8 and card["dagger_expert_sync"] is True
     assert card["labels"] > card["dataset"]["transitions"]
+    assert card["expert"] == "ace"
