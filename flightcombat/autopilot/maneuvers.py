@@ -23,8 +23,8 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 |                 | tracking, nose-on merges, braking-curve      | seat wins ~1/6, 2/3     |
 |                 | closure, break when threatened, protections  | draws                   |
 | `ace`           | the pursuit expert with sharper gun tracking | the ace against the     |
-|                 | (:class:`AcePilot`: pointing gains, the      | expert: wins ~3/4, loses|
-|                 | whole aileron while tracking)                | 1/20 (held-out starts)  |
+|                 | (:class:`AcePilot`: pointing gains, the      | expert: 71 won, 9 lost, |
+|                 | whole aileron while tracking)                | 20 drawn of 100         |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
 the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
@@ -396,9 +396,13 @@ class AcePilot(PursuitExpert):
 
     Why a pilot of its own and not new defaults: ``autopilot`` is the opponent every policy
     of the project is measured against, and its figures must keep meaning the same thing.
-    Measured against it (held-out starts of ``flightcombat eval``, 40 engagements of 180 s):
-    the expert wins 2 and loses 4 (34 drawn); this pilot wins ~30 and loses 2, without a
-    crash, by tracking the expert's defensive turns into the gun's 2 deg cone.
+    Measured against it (the 100 held-out starts of ``flightcombat eval``, 180 s): the expert
+    against itself wins 13, loses 10, draws 77; the ace wins 71 (70 by the gun), loses 9,
+    draws 20, and crashes in none. Against the shipped clone (``policy:models/
+    bc_opponent.pt``) the ace wins 65 (12 by the gun; the expert: 62, none by the gun), and
+    100 of 100 against ``straight`` and ``level_turn``. The gains were searched one at a time
+    on 20-40 engagements: the aileron limit alone took the expert from 2 to 10 kills in 40,
+    the pitch gain to 18, the lateral gain (0.8-1.6 all alike) to 27-30.
     """
 
     name = "ace"
