@@ -82,11 +82,12 @@ def test_bad_config_keys_name_themselves(doc, match):
         setup_from_doc({"trainer": "f16_td3", **doc})
 
 
-@pytest.mark.parametrize("name", ["f16_vs_bc.toml", "f16_vs_bc_protected.toml"])
+@pytest.mark.parametrize("name", ["f16_vs_bc.toml", "f16_vs_bc_protected.toml",
+                                  "f16_vs_bc_ace.toml"])
 def test_the_shipped_config_is_valid(tmp_path, monkeypatch, name):
     setup = setup_from_doc(load_toml(REPO / "configs" / name))
-    assert (setup.protection is not None) == ("protected" in name)
-    assert setup.curriculum.stages[-1] == "policy:models/bc_opponent.pt"
+    assert (setup.protection is not None) == (name != "f16_vs_bc.toml")
+    assert "policy:models/bc_opponent.pt" in setup.curriculum.stages
     assert setup.train.torch_threads == 1
     monkeypatch.chdir(REPO)  # its paths are relative to the repository
     OpponentCurriculum(setup.curriculum, setup.env_config, tmp_path)  # every stage builds
