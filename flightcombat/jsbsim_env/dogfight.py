@@ -84,6 +84,13 @@ class F16DogfightEnv(gym.Env):
     | 27    | gun angle (nose to LOS) / pi | rad | [0, 1]        |
     | 28-32 | last step's action (throttle ... aileron; trim at reset) | - | [-1, 1] |
 
+    ``gunnery``: the 33 fields of ``extended``, then what gun tracking acts on, at its scale:
+
+    | index | field               | unit     | observation range |
+    |-------|---------------------|----------|-------------------|
+    | 33-34 | target elevation, azimuth off the nose (clipped at 20 deg) / 2 deg | rad | [-10, 10] |
+    | 35-36 | line-of-sight rate about body pitch, yaw axes / 0.1 rad/s | rad/s | [-10, 10] |
+
     ``paper`` (the study's 3D state): own and opponent roll, pitch, heading; own and
     opponent horizontal and vertical speed; own ammunition; own and opponent positions.
     ``observations.describe_preset(name)`` prints any table in full. A saved-policy opponent

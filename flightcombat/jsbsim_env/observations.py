@@ -10,6 +10,8 @@ Presets:
   own flight state. Invariant to where the fight is in the arena and to its heading.
 - ``extended``: ``egocentric`` plus body rates, sideslip, gun angle and the last action
   flown (what a memoryless clone of the autopilot needs; see :data:`EXTENDED`).
+- ``gunnery``: ``extended`` plus the target's place off the nose at the gun's scale and the
+  line of sight's rotation rate (what gun tracking acts on; see :data:`GUNNERY`).
 - ``paper``: the study's 3D state: own and opponent Euler angles, horizontal and vertical
   speeds, ammunition, and both positions in the arena frame.
 
@@ -249,8 +251,51 @@ EXTENDED: tuple[Field, ...] = EGOCENTRIC + (
     for i, name in enumerate(("throttle", "speedbrake", "elevator", "rudder", "aileron"))
 )
 
+#: Fine boresight angles are clipped here (rad, 20 deg): past it the coarse fields say enough.
+MAX_BORESIGHT_RAD = 0.35
+#: ... and scaled by the gun cone's half angle (2 deg): a degree off the nose is 0.5.
+BORESIGHT_SCALE_RAD = 0.035
+#: Line-of-sight rates (rad/s): a 9 g turn at 150 m/s is 0.6 rad/s; scaled by 0.1 rad/s.
+MAX_LOS_RATE_RPS = 1.0
+LOS_RATE_SCALE_RPS = 0.1
+
+
+def _boresight_elevation(v: SeatView) -> float:
+    x, _, z = v.geometry.rel_position_body_m
+    return math.atan2(-z, max(x, 1e-6))  # + above the nose (body z is down)
+
+
+def _boresight_azimuth(v: SeatView) -> float:
+    x, y, _ = v.geometry.rel_position_body_m
+    return math.atan2(y, max(x, 1e-6))  # + right of the nose
+
+
+def _los_rate(axis: int) -> Callable[[SeatView], float]:
+    """A body-axis component of the line of sight's inertial rotation, r x v / |r|^2."""
+    def get(v: SeatView) -> float:
+        (x, y, z), (u, w_, q) = v.geometry.rel_position_body_m, v.geometry.rel_velocity_body_mps
+        d2 = max(x * x + y * y + z * z, 1.0)
+        return ((y * q - z * w_), (z * u - x * q), (x * w_ - y * u))[axis] / d2
+    return get
+
+
+#: ``extended`` plus what gun tracking acts on, at its scale: where the target sits off the
+#: nose (degrees, where the egocentric fields give it in units of 10 km: at 500 m one degree
+#: is 0.0009 of them) and how fast the line of sight turns about the body's pitch and yaw
+#: axes (the nose must turn at that rate to stay on; the autopilot feeds it forward).
+GUNNERY: tuple[Field, ...] = EXTENDED + (
+    Field("boresight_elevation", "rad", -MAX_BORESIGHT_RAD, MAX_BORESIGHT_RAD,
+          BORESIGHT_SCALE_RAD, _boresight_elevation),
+    Field("boresight_azimuth", "rad", -MAX_BORESIGHT_RAD, MAX_BORESIGHT_RAD,
+          BORESIGHT_SCALE_RAD, _boresight_azimuth),
+    Field("los_rate_pitch", "rad/s", -MAX_LOS_RATE_RPS, MAX_LOS_RATE_RPS, LOS_RATE_SCALE_RPS,
+          _los_rate(1)),
+    Field("los_rate_yaw", "rad/s", -MAX_LOS_RATE_RPS, MAX_LOS_RATE_RPS, LOS_RATE_SCALE_RPS,
+          _los_rate(2)),
+)
+
 PRESETS: dict[str, tuple[Field, ...]] = {
-    "egocentric": EGOCENTRIC, "extended": EXTENDED, "paper": PAPER}
+    "egocentric": EGOCENTRIC, "extended": EXTENDED, "gunnery": GUNNERY, "paper": PAPER}
 
 
 def get_preset(name: str) -> tuple[Field, ...]:
