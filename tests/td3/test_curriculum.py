@@ -83,7 +83,7 @@ def test_bad_config_keys_name_themselves(doc, match):
 
 
 @pytest.mark.parametrize("name", ["f16_vs_bc.toml", "f16_vs_bc_protected.toml",
-                                  "f16_vs_bc_ace.toml"])
+                                  "f16_vs_bc_ace.toml", "f16_vs_bc_gunnery.toml"])
 def test_the_shipped_config_is_valid(tmp_path, monkeypatch, name):
     setup = setup_from_doc(load_toml(REPO / "configs" / name))
     assert (setup.protection is not None) == (name != "f16_vs_bc.toml")
