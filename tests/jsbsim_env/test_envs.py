@@ -41,8 +41,8 @@ def test_make_by_opponent_name():
 
 
 def test_unknown_opponent_is_a_clear_error():
-    with pytest.raises(ValueError, match=r"unknown opponent 'ace'.*straight"):
-        make_f16_dogfight(opponent="ace")
+    with pytest.raises(ValueError, match=r"unknown opponent 'red_baron'.*straight"):
+        make_f16_dogfight(opponent="red_baron")
 
 
 def test_bad_config_keys_are_named():
