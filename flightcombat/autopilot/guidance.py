@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 from flightcombat.autopilot.config import GuidanceConfig
 from flightcombat.autopilot.pid import PID
-from flightcombat.jsbsim_env.geometry import body_dcm, enu_to_body, nose_enu
+from flightcombat.jsbsim_env.geometry import body_dcm, enu_to_body, line_of_sight_rate, nose_enu
 from flightcombat.jsbsim_env.seat import SeatView
 from flightcombat.jsbsim_env.simulator import AircraftState
 from flightcombat.jsbsim_env.units import DEG_TO_RAD, STANDARD_GRAVITY_MPS2
@@ -88,11 +88,7 @@ class Aim:
 
     def rotation_rate_rps(self) -> Vector:
         """Angular velocity of the direction to the aim point (ENU, rad/s): r x v / |r|^2."""
-        (x, y, z), (u, v, w) = self.rel_position_m, self.rel_velocity_mps
-        d2 = x * x + y * y + z * z
-        if d2 < _MIN_AIM_DISTANCE_M:
-            return (0.0, 0.0, 0.0)
-        return ((y * w - z * v) / d2, (z * u - x * w) / d2, (x * v - y * u) / d2)
+        return line_of_sight_rate(self.rel_position_m, self.rel_velocity_mps)
 
 
 def _relative(view: SeatView) -> tuple[Vector, Vector, Vector]:

@@ -44,6 +44,22 @@ class Geometry:
     rel_velocity_body_mps: tuple[float, float, float]
 
 
+#: Below this squared range (m^2) the line of sight has no direction, hence no rotation.
+_MIN_LOS_RATE_RANGE2_M2 = 1.0
+
+
+def line_of_sight_rate(
+    r: tuple[float, float, float], v: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """Angular velocity (rad/s) of the direction of ``r`` moving at ``v``: ``r x v / |r|^2``,
+    in whatever axes ``r`` and ``v`` share; zero closer than 1 m."""
+    (x, y, z), (u, w, q) = r, v
+    d2 = x * x + y * y + z * z
+    if d2 < _MIN_LOS_RATE_RANGE2_M2:
+        return (0.0, 0.0, 0.0)
+    return ((y * q - z * w) / d2, (z * u - x * q) / d2, (x * w - y * u) / d2)
+
+
 def body_dcm(state: AircraftState) -> tuple[float, ...]:
     """Rows of the NED -> body rotation (3-2-1 yaw, pitch, roll Euler sequence), flat."""
     cphi, sphi = math.cos(state.roll_rad), math.sin(state.roll_rad)

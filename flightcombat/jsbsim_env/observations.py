@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
+from flightcombat.jsbsim_env.geometry import line_of_sight_rate
 from flightcombat.jsbsim_env.seat import SeatView
 
 # Normalisation scales (chosen so that typical values of a WVR fight land within ~[-1, 1]).
@@ -261,21 +262,17 @@ LOS_RATE_SCALE_RPS = 0.1
 
 
 def _boresight_elevation(v: SeatView) -> float:
+    """The target above the nose in the body's x-z plane (the pitch axis's error), + up;
+    ``Geometry.los_elevation_rad`` is above the x-y plane instead (cos(azimuth) apart)."""
     x, _, z = v.geometry.rel_position_body_m
-    return math.atan2(-z, max(x, 1e-6))  # + above the nose (body z is down)
-
-
-def _boresight_azimuth(v: SeatView) -> float:
-    x, y, _ = v.geometry.rel_position_body_m
-    return math.atan2(y, max(x, 1e-6))  # + right of the nose
+    return math.atan2(-z, max(x, 1e-6))  # body z is down
 
 
 def _los_rate(axis: int) -> Callable[[SeatView], float]:
     """A body-axis component of the line of sight's inertial rotation, r x v / |r|^2."""
     def get(v: SeatView) -> float:
-        (x, y, z), (u, w_, q) = v.geometry.rel_position_body_m, v.geometry.rel_velocity_body_mps
-        d2 = max(x * x + y * y + z * z, 1.0)
-        return ((y * q - z * w_), (z * u - x * q), (x * w_ - y * u))[axis] / d2
+        g = v.geometry
+        return line_of_sight_rate(g.rel_position_body_m, g.rel_velocity_body_mps)[axis]
     return get
 
 
@@ -287,7 +284,7 @@ GUNNERY: tuple[Field, ...] = EXTENDED + (
     Field("boresight_elevation", "rad", -MAX_BORESIGHT_RAD, MAX_BORESIGHT_RAD,
           BORESIGHT_SCALE_RAD, _boresight_elevation),
     Field("boresight_azimuth", "rad", -MAX_BORESIGHT_RAD, MAX_BORESIGHT_RAD,
-          BORESIGHT_SCALE_RAD, _boresight_azimuth),
+          BORESIGHT_SCALE_RAD, lambda v: v.geometry.los_azimuth_rad),
     Field("los_rate_pitch", "rad/s", -MAX_LOS_RATE_RPS, MAX_LOS_RATE_RPS, LOS_RATE_SCALE_RPS,
           _los_rate(1)),
     Field("los_rate_yaw", "rad/s", -MAX_LOS_RATE_RPS, MAX_LOS_RATE_RPS, LOS_RATE_SCALE_RPS,
