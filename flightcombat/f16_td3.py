@@ -14,6 +14,8 @@ Config (see ``configs/f16_vs_bc.toml``)::
     [curriculum]   # flightcombat.curriculum.CurriculumConfig (stages, advance_win_rate, ...)
     [protection]   # optional: the learner flies behind envelope protection (g limiter,
                    # ground collision avoidance), flightcombat.autopilot.envelope
+    [residual]     # optional: the learner flies corrections on a scripted pilot's sticks
+                   # (base = "ace", scale = 0.5), flightcombat.residual
     [td3]          # flightcombat.td3.TD3Config (bc, bc_weight, bc_anneal_updates, ...)
     [train]        # flightcombat.td3.TrainConfig
 
@@ -28,6 +30,14 @@ training and validation alike. The replay keeps the *proposed* action: the prote
 deterministic part of the aircraft the learner flies, as the F-16's flight-control system is
 to its pilot. The policy file carries the settings in its metadata, so ``policy:`` loaders
 and ``flightcombat eval`` fly it behind the same protection.
+
+With a ``[residual]`` table (:class:`~flightcombat.residual.ResidualConfig`) the learner's
+action is a correction ``u`` in [-1, 1]^5 to what the base pilot flies, ``flown = clip(base +
+scale * u)``, and its observation ends with the base's action (see :mod:`flightcombat.residual`);
+the protection, if any, filters the sum. The replay keeps ``u``. Demonstrations cannot seed such
+a run (their actions are whole sticks, not corrections), and an actor started from nothing
+starts with a zero output layer (``[td3] actor_init = "zero_output"`` is implied), so that the
+run begins by flying the base pilot exactly.
 """
 
 from __future__ import annotations
@@ -50,11 +60,13 @@ from flightcombat.config import ConfigError, check_top_level_keys, config_table,
 from flightcombat.curriculum import CurriculumConfig, OpponentCurriculum, OpponentPool
 from flightcombat.jsbsim_env.engagement import DogfightConfig
 from flightcombat.jsbsim_env.observations import get_preset
+from flightcombat.residual import METADATA_KEY as RESIDUAL_KEY
+from flightcombat.residual import ResidualConfig, ResidualPilot
 
 ENV_ID = "flightcombat/F16Dogfight-v0"
 #: Top-level keys of an ``f16_td3`` config besides ``trainer``.
 TOP_LEVEL_KEYS = frozenset(
-    {"env", "init", "demos", "curriculum", "protection", "td3", "train"}
+    {"env", "init", "demos", "curriculum", "protection", "residual", "td3", "train"}
 )
 
 
@@ -98,7 +110,8 @@ def env_config_dict(config: DogfightConfig) -> dict[str, Any]:
 
 
 def policy_metadata(config: DogfightConfig,
-                    protection: EnvelopeProtectionConfig | None = None) -> dict[str, Any]:
+                    protection: EnvelopeProtectionConfig | None = None,
+                    residual: ResidualConfig | None = None) -> dict[str, Any]:
     """What every policy file of an F-16 run carries, so ``policy:`` loaders accept it."""
     from flightcombat.jsbsim_env.observations import observation_metadata
 
@@ -109,6 +122,8 @@ def policy_metadata(config: DogfightConfig,
     }
     if protection is not None:
         meta[METADATA_KEY] = protection.to_dict()
+    if residual is not None:
+        meta[RESIDUAL_KEY] = residual.to_dict()
     return meta
 
 
@@ -182,14 +197,55 @@ class ProtectedActions(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
+class ResidualActions(gym.Wrapper):
+    """The learner's action as a correction to a scripted pilot's (:mod:`flightcombat.residual`).
+
+    Action space ``[-1, 1]^5`` (the correction ``u``); observation space the env's with the
+    base pilot's action appended. ``info["base_action"]`` is what the base flew this step.
+    """
+
+    def __init__(self, env: gym.Env, residual: ResidualConfig) -> None:
+        super().__init__(env)
+        self.pilot = ResidualPilot(residual, env.unwrapped.config)
+        inner = env.observation_space
+        self.observation_space = gym.spaces.Box(
+            np.concatenate([inner.low, -np.ones(5)]).astype(np.float32),
+            np.concatenate([inner.high, np.ones(5)]).astype(np.float32),
+            dtype=np.float32,
+        )
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (5,), dtype=np.float32)
+
+    def _view(self) -> Any:
+        return self.env.unwrapped.engagement.views[0]
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.pilot.reset(seed)
+        return self.pilot.observe(obs, self._view()), info
+
+    def step(self, action):
+        flown = self.pilot.combine(action, "learner residual action")
+        info_base = self.pilot.base_action.copy()
+        obs, reward, terminated, truncated, info = self.env.step(flown)
+        info["base_action"] = info_base
+        if terminated or truncated:  # no next decision: the base pilot is not asked again
+            obs = self.pilot.with_base_action(obs)
+        else:
+            obs = self.pilot.observe(obs, self._view())
+        return obs, reward, terminated, truncated, info
+
+
 def make_env_factory(config: DogfightConfig, first_opponent: str,
-                     protection: EnvelopeProtectionConfig | None = None) -> Callable[[], Any]:
+                     protection: EnvelopeProtectionConfig | None = None,
+                     residual: ResidualConfig | None = None) -> Callable[[], Any]:
     def make() -> OpponentPool:
         import flightcombat  # noqa: F401  (registers the envs)
 
         env = gym.make(ENV_ID, opponent=first_opponent, config=config)
         if protection is not None:
             env = ProtectedActions(env, protection)
+        if residual is not None:  # outside the protection: it filters base + correction
+            env = ResidualActions(env, residual)
         return OpponentPool(env, [first_opponent], [1.0])
 
     return make
@@ -207,6 +263,8 @@ class F16Setup:
     train: Any
     #: None: the learner flies bare.
     protection: EnvelopeProtectionConfig | None = None
+    #: None: the learner flies the sticks itself, not corrections to a base pilot's.
+    residual: ResidualConfig | None = None
 
     def extra_config(self) -> dict[str, Any]:
         extra = {
@@ -217,6 +275,8 @@ class F16Setup:
         }
         if self.protection is not None:
             extra["protection"] = self.protection.to_dict()
+        if self.residual is not None:
+            extra["residual"] = self.residual.to_dict()
         return extra
 
 
@@ -237,7 +297,20 @@ def setup_from_doc(
         train=TrainConfig.from_dict(train_table),
         protection=(EnvelopeProtectionConfig.from_dict(config_table(doc, "protection"))
                     if "protection" in doc else None),
+        residual=(ResidualConfig.from_dict(config_table(doc, "residual"))
+                  if "residual" in doc else None),
     )
+    if setup.residual is not None:
+        # The base must exist before anything trains (names the bad key at once).
+        ResidualPilot(setup.residual, setup.env_config)
+        if setup.demos.path:
+            raise ConfigError(
+                "[demos] cannot seed a [residual] run: demonstrations record whole stick"
+                " positions, the residual learner's actions are corrections to the base pilot's;"
+                " drop [demos] (the base pilot is the expert)"
+            )
+        if setup.td3.actor_init == "default" and not setup.init.policy:
+            setup.td3 = dataclasses.replace(setup.td3, actor_init="zero_output")
     if setup.train.validation_every_episodes == 0:
         raise ConfigError(
             "[train] validation_every_episodes must be > 0: the curriculum advances on"
@@ -263,7 +336,8 @@ def train_f16(
         fields = [f.name for f in get_preset(setup.env_config.observation)]
         demos = load_demo_buffer(setup.demos.path, setup.env_config, fields)
     return train(
-        make_env_factory(setup.env_config, setup.curriculum.stages[0], setup.protection),
+        make_env_factory(setup.env_config, setup.curriculum.stages[0], setup.protection,
+                         setup.residual),
         setup.td3,
         run_dir,
         resume,
@@ -272,7 +346,7 @@ def train_f16(
         demos=demos,
         env_name=ENV_ID,
         init_policy=init_policy,
-        policy_metadata=policy_metadata(setup.env_config, setup.protection),
+        policy_metadata=policy_metadata(setup.env_config, setup.protection, setup.residual),
         hook=curriculum,
         extra_config=setup.extra_config(),
     )

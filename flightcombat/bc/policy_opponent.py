@@ -10,6 +10,10 @@ A policy trained behind envelope protection (its metadata's ``envelope_protectio
 :mod:`flightcombat.autopilot.envelope`) flies behind the same protection wherever it is
 loaded, because the protection is part of how it learned to fly; ``protection=`` overrides
 that (``True``: protect a policy that was not trained with it, ``False``: fly it bare).
+
+A residual policy (metadata ``residual``, see :mod:`flightcombat.residual`) flies its
+corrections on top of the scripted base pilot it was trained on, seeing the base's action
+appended to its observation; the protection then filters the sum, as in training.
 """
 
 from __future__ import annotations
@@ -68,12 +72,18 @@ class PolicyOpponent:
             )
         check_observation_metadata(self.policy.metadata, preset, str(self.path))
         self.observation_preset = preset
+        from flightcombat.residual import BASE_ACTION_FIELDS, residual_from_metadata
+
+        self.residual = residual_from_metadata(self.policy.metadata, config, str(self.path))
         n_fields = len(get_preset(preset))
+        if self.residual is not None:
+            n_fields += len(BASE_ACTION_FIELDS)
         if self.policy.obs_dim != n_fields or self.policy.act_dim != ACTION_DIM:
             raise ValueError(
                 f"{self.path}: the policy maps {self.policy.obs_dim} observations to"
                 f" {self.policy.act_dim} actions; the {preset!r} env has {n_fields} and"
-                f" {ACTION_DIM}"
+                f" {ACTION_DIM}" + (" (its fields and the base pilot's action)"
+                                    if self.residual is not None else "")
             )
         self.name = f"policy:{self.path}"
         self.envelope = self._envelope(protection, config)
@@ -100,9 +110,15 @@ class PolicyOpponent:
     def reset(self, seed: int | None = None) -> None:
         if self.envelope is not None:
             self.envelope.reset(seed)
+        if self.residual is not None:
+            self.residual.reset(seed)
 
     def act(self, observation: np.ndarray, view: SeatView) -> np.ndarray:
-        action = self.policy(observation)
+        if self.residual is None:
+            action = self.policy(observation)
+        else:
+            correction = self.policy(self.residual.observe(observation, view))
+            action = self.residual.combine(correction, f"{self.path}: residual action")
         if self.envelope is None:
             return action
         return self.envelope.filter(view, action)

@@ -196,6 +196,10 @@ class TD3Agent:
         self.actor = Actor(
             obs_dim, act_dim, cfg.hidden_sizes, action_low, action_high, cfg.activation
         ).to(self.device)
+        if cfg.actor_init == "zero_output":
+            last = self.actor.net[-2]  # the Linear before the tanh
+            torch.nn.init.zeros_(last.weight)
+            torch.nn.init.zeros_(last.bias)
         self.critic = TwinCritic(obs_dim, act_dim, cfg.hidden_sizes, 2, cfg.activation).to(
             self.device
         )

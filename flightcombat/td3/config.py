@@ -157,6 +157,10 @@ class TD3Config(_Validated):
         default=(256, 256), metadata={**_rng(1), "non_empty": True}
     )
     activation: str = field(default="relu", metadata=_choices("relu", "tanh", "elu"))
+    #: "default" (``nn.Linear``'s) or "zero_output": the actor's last layer starts at zero, so
+    #: the first policy outputs the middle of every action range (a residual learner starts by
+    #: adding nothing to its base pilot; the hidden layers learn once that layer has moved).
+    actor_init: str = field(default="default", metadata=_choices("default", "zero_output"))
     actor_lr: float = field(default=3e-4, metadata=_rng(0, 1, lo_open=True))
     critic_lr: float = field(default=3e-4, metadata=_rng(0, 1, lo_open=True))
     #: Adam implementation: "fused" (one kernel for all parameters), "foreach" or "plain".
@@ -254,6 +258,9 @@ class TrainConfig(_Validated):
     checkpoint_every_steps: int = field(default=10_000, metadata=_rng(1))
     #: Put the replay buffer into the checkpoint (needed for an exact resume; large).
     save_buffer: bool = True
+    #: Also write the actor of every checkpoint as ``policies/policy_step<N>.pt`` (a policy
+    #: file each, ~0.3 MB at 256x256): candidates to pick from on held-out fights afterwards.
+    keep_policies: bool = False
     seed: int = field(default=0, metadata=_rng(0, 2**31 - 1))
     #: Torch intra-op threads; 0 picks the CPUs this process may use, capped at 8 (the
     #: products of a TD3 update gain nothing from more).

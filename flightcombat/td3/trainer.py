@@ -60,6 +60,8 @@ RECENT_EPISODES = 100
 CONFIG_NAME = "config.json"
 POLICY_NAME = "policy.pt"
 BEST_POLICY_NAME = "policy_best.pt"
+#: Where ``[train] keep_policies`` puts each checkpoint's actor.
+KEPT_POLICIES_DIR = "policies"
 #: Keys that may change when a run is resumed (everything else must match): the budget, the
 #: progress bar, and how the update is executed (compiled or not: the same numbers).
 RESUMABLE_CHANGES = {"train": frozenset({"total_steps", "progress"}), "td3": frozenset({"compile"})}
@@ -553,6 +555,8 @@ class _Trainer:
         }
 
     def save(self) -> None:
+        if self.tcfg.keep_policies:
+            self._save_policy(self.run_dir / KEPT_POLICIES_DIR / f"policy_step{self.step}.pt")
         save_checkpoint(self.ckpt_path, self._state())
 
     def _restore(self, ck: Mapping[str, Any]) -> None:

@@ -240,3 +240,20 @@ def test_direct_fused_adam_step_on_a_flat_buffer_equals_optimizer_step():
     state_b = flat_adam(opt_b, flat_b)
     torch.testing.assert_close(state_b.exp_avg, concat([sa[k]["exp_avg"] for k in sorted(sa)]))
     assert float(state_b.step) == 5
+
+
+def test_zero_output_init_starts_at_the_middle_of_the_action_range_and_still_learns():
+    agent = TD3Agent(OBS, ACT, [-2.0, 0.0], [2.0, 1.0], TD3Config(hidden_sizes=(32, 32),
+                     batch_size=128, actor_init="zero_output", policy_delay=1), seed=0)
+    obs = torch.randn(64, OBS)
+    with torch.no_grad():
+        assert torch.equal(agent.actor(obs), torch.tensor([0.0, 0.5]).expand(64, 2))
+    default = _agent()
+    with torch.no_grad():
+        assert default.actor(obs).std(0).min() > 0  # nn.Linear's init: the output varies
+    before = copy.deepcopy(agent.actor.state_dict())
+    for _ in range(5):
+        agent.update(_batch(smooth=True))
+    after = agent.actor.state_dict()
+    for layer in ("net.4.weight", "net.2.weight"):  # the output layer, then a hidden one
+        assert not torch.equal(before[layer], after[layer])
