@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 #: The repository's models/ (the defaults name shipped files, wherever the command runs).
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
@@ -83,6 +84,17 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _described(name: str, pilot: Any) -> str:
+    """``name``, with what flies beside a policy: a residual's base pilot, the protection."""
+    notes = []
+    residual = getattr(pilot, "residual", None)
+    if residual is not None:
+        notes.append(f"correcting the {residual.settings.base} pilot's sticks")
+    if getattr(pilot, "envelope", None) is not None:
+        notes.append("behind envelope protection")
+    return f"{name} ({', '.join(notes)})" if notes else name
+
+
 def _fly(args: argparse.Namespace, config, blue_name: str, red_name: str, start: str,
          seed: int, stem: str, on_step) -> None:
     """One engagement: print its outcome and write ``<stem>.rrd`` / ``<stem>.acmi``."""
@@ -93,8 +105,7 @@ def _fly(args: argparse.Namespace, config, blue_name: str, red_name: str, start:
 
     blue, red = make_opponent(blue_name, config), make_opponent(red_name, config)
     names = (_label(blue_name), _label(red_name))
-    shown = [f"{n} (behind envelope protection)" if getattr(p, "envelope", None) else n
-             for n, p in zip(names, (blue, red), strict=True)]
+    shown = [_described(n, p) for n, p in zip(names, (blue, red), strict=True)]
     print(f"JSBSim F-16 1v1: blue {shown[0]} vs red {shown[1]}, {start} start, seed {seed}")
     rrd = acmi = None
     if not args.no_replay:

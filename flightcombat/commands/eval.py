@@ -187,12 +187,14 @@ class F16Report:
     """The F-16 evaluation: the per-opponent table, its settings and how long it took."""
 
     def __init__(self, report: Any, starts: tuple[str, ...], seed: int, wall_s: float,
-                 recordings: dict[str, list[str]], protection: dict[str, Any] | None = None
-                 ) -> None:
+                 recordings: dict[str, list[str]], protection: dict[str, Any] | None = None,
+                 residual: dict[str, Any] | None = None) -> None:
         self.report, self.starts, self.seed = report, starts, seed
         self.wall_s, self.recordings = wall_s, recordings
         #: The envelope protection the pilot flew behind (its settings), or None.
         self.protection = protection
+        #: The scripted pilot a residual policy flew its corrections on (settings), or None.
+        self.residual = residual
 
     def lines(self) -> list[str]:
         n = sum(r.episodes for r in self.report.rows)
@@ -202,6 +204,9 @@ class F16Report:
         if self.protection is not None:
             on = [k for k in ("ground", "g_limit", "low_speed") if self.protection.get(k)]
             out.append(f"the pilot flew behind envelope protection ({', '.join(on) or 'none'})")
+        if self.residual is not None:
+            out.append(f"the policy flew corrections (up to {self.residual['scale']:g} per axis)"
+                       f" on the {self.residual['base']!r} pilot's sticks (a residual policy)")
         for name, files in self.recordings.items():
             out.append(f"replay of the first engagement vs {name}: {', '.join(files)}")
         return out
@@ -209,7 +214,7 @@ class F16Report:
     def to_dict(self) -> dict[str, Any]:
         return {**self.report.to_dict(), "starts": list(self.starts), "seed": self.seed,
                 "wall_s": self.wall_s, "recordings": self.recordings,
-                "protection": self.protection}
+                "protection": self.protection, "residual": self.residual}
 
 
 def _safe_name(name: str) -> str:
@@ -335,8 +340,10 @@ def _eval_f16(args: argparse.Namespace, policy: Any, env_id: str,
                     " deterministic under its seed")
             recordings[name] = [str(rrd), str(acmi)]
     envelope = pilot.envelope
+    residual = pilot.residual
     return F16Report(report, F16_STARTS, seed, wall_s, recordings,
-                     None if envelope is None else envelope.protection.to_dict())
+                     None if envelope is None else envelope.protection.to_dict(),
+                     None if residual is None else residual.settings.to_dict())
 
 
 #: env id -> evaluator(args, policy, env_id, env_kwargs) returning a report with

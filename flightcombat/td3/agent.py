@@ -328,7 +328,7 @@ class TD3Agent:
 
         Keys: ``critic_loss`` (sum of both critics' MSE, as in Fujimoto's code), ``q`` (mean
         Q of the first critic) and, on actor steps, ``actor_loss`` (and ``bc_loss`` when a
-        behaviour-cloning term is on).
+        behaviour-cloning term is on, ``action_l2`` when ``action_l2`` is).
         """
         cfg = self.config
         noise = torch.randn(batch.actions.shape, generator=self.torch_gen, device=self.device)
@@ -338,7 +338,9 @@ class TD3Agent:
         )
         bc_weight = cfg.bc_weight_at(self.n_updates)
         # A q_filter term annealed to 0 is plain TD3: take the cheaper by-hand step.
-        plain = cfg.bc == "none" or (cfg.bc == "q_filter" and bc_weight == 0.0)
+        plain = (cfg.bc == "none" or (cfg.bc == "q_filter" and bc_weight == 0.0)) and (
+            cfg.action_l2 == 0.0
+        )
         if self._fast:
             critic_loss, q_mean, actor_loss = self._update_fn(
                 self._flat,
@@ -425,7 +427,10 @@ class TD3Agent:
         pi = self.actor.normalised(obs)
         q_pi = self.critic.q1(obs, pi)
         if cfg.bc == "none" or (cfg.bc == "q_filter" and bc_weight == 0.0):
-            actor_loss = -q_pi.mean()
+            if cfg.action_l2 > 0.0:  # TD3+BC's scale-free Q term, towards the range's middle
+                actor_loss = -q_pi.mean() / q_pi.abs().mean().detach().clamp_min(1e-6)
+            else:
+                actor_loss = -q_pi.mean()
         else:
             bc_loss = self._bc_loss(obs, pi, actions, is_demo)
             if cfg.bc == "td3bc":  # Fujimoto & Gu 2021: lambda = alpha / mean|Q|
@@ -434,6 +439,10 @@ class TD3Agent:
             else:  # q_filter: the BC mask already keeps only demos the critic prefers
                 actor_loss = -q_pi.mean() + bc_weight * bc_loss
             metrics["bc_loss"] = bc_loss.detach()
+        if cfg.action_l2 > 0.0:
+            l2 = pi.square().sum(dim=1).mean()
+            actor_loss = actor_loss + cfg.action_l2 * l2
+            metrics["action_l2"] = l2.detach()
         self.actor_opt.zero_grad(set_to_none=True)
         actor_loss.backward()
         if self._fast:

@@ -214,6 +214,14 @@ class TD3Config(_Validated):
     #: Anneal the BC term away: its weight falls linearly from ``bc_weight`` to 0 over this
     #: many updates (counted in critic updates, the agent's ``n_updates``; 0 keeps it fixed).
     bc_anneal_updates: int = field(default=0, metadata=_rng(0))
+    #: Pull the actor towards the middle of its action range: ``action_l2 * mean(|pi(s)|^2)``
+    #: (normalised actions) is added to the actor loss, whose Q term is then divided by
+    #: ``mean|Q|`` as in TD3+BC so that the weight means the same at any reward scale (0.4 is
+    #: TD3+BC's balance, 1 / 2.5). For a residual learner the middle is its base pilot: the
+    #: term is TD3+BC towards the base, which keeps the actor near what works while the critic
+    #: is still wrong (without it a residual run on the ace drifted to |u| ~ 0.65 on every axis
+    #: in 20k updates and won 20% where the ace wins 50%+). 0: off.
+    action_l2: float = field(default=0.0, metadata=_rng(0))
     #: Critic-only updates before the first actor update, so that a pretrained actor is not
     #: dragged about by an untrained critic's gradients (0: the actor learns from the start).
     actor_warmup_updates: int = field(default=0, metadata=_rng(0))

@@ -257,3 +257,16 @@ def test_zero_output_init_starts_at_the_middle_of_the_action_range_and_still_lea
     after = agent.actor.state_dict()
     for layer in ("net.4.weight", "net.2.weight"):  # the output layer, then a hidden one
         assert not torch.equal(before[layer], after[layer])
+
+
+def test_action_l2_pulls_the_actor_to_the_middle_of_its_range():
+    obs = torch.randn(64, OBS)
+    sizes = {}
+    for weight in (0.0, 10.0):
+        agent = _agent(action_l2=weight, policy_delay=1)
+        for i in range(60):
+            metrics = agent.update(_batch(seed=i, smooth=True))
+        with torch.no_grad():
+            sizes[weight] = agent.actor.normalised(obs).abs().mean().item()
+        assert ("action_l2" in metrics) == (weight > 0)
+    assert sizes[10.0] < 0.5 * sizes[0.0], sizes

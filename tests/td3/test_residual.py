@@ -134,3 +134,21 @@ def test_the_shipped_residual_config_is_valid():
     assert setup.residual is not None and setup.protection is not None
     assert setup.td3.actor_init == "zero_output" and setup.train.keep_policies
     assert "policy:models/bc_opponent.pt" in setup.curriculum.stages
+
+
+def test_eval_and_the_demo_say_the_policy_corrects_its_base(tmp_path, capsys):
+    import json
+
+    from flightcombat.cli import main
+    from flightcombat.commands.demo import _described
+
+    path = zero_residual_policy(tmp_path / "zero.pt")
+    out = tmp_path / "eval.json"
+    assert main(["eval", "--policy", str(path), "--opponents", "straight", "--episodes", "2",
+                 "--jobs", "1", "--env-kwargs", '{"max_duration_s": 8.0}',
+                 "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "corrections (up to 0.5 per axis) on the 'ace' pilot's sticks" in text
+    assert json.loads(out.read_text())["residual"] == RESIDUAL.to_dict()
+    shown = _described("zero.pt", PolicyOpponent(path))
+    assert shown == "zero.pt (correcting the ace pilot's sticks)"
