@@ -14,6 +14,8 @@ that (``True``: protect a policy that was not trained with it, ``False``: fly it
 A residual policy (metadata ``residual``, see :mod:`flightcombat.residual`) flies its
 corrections on top of the scripted base pilot it was trained on, seeing the base's action
 appended to its observation; the protection then filters the sum, as in training.
+``base_only=True`` holds its correction at 0: the base pilot flies alone through the same
+wrappers, the baseline a residual policy is measured against.
 """
 
 from __future__ import annotations
@@ -54,12 +56,14 @@ class PolicyOpponent:
             so every opponent factory takes it).
         protection: ``"auto"`` (default): envelope protection as the policy's metadata says;
             ``True``: on (the metadata's settings, else the defaults); ``False``: off.
+        base_only: for a residual policy, fly its base pilot alone (correction 0); refused
+            for any other policy.
     """
 
     uses_observation = True
 
     def __init__(self, path: str | Path, config: DogfightConfig | None = None,
-                 protection: bool | str = "auto") -> None:
+                 protection: bool | str = "auto", base_only: bool = False) -> None:
         self.path = Path(path)
         self.policy = load_policy(self.path)
         preset = self.policy.metadata.get(OBSERVATION_PRESET_KEY)
@@ -73,6 +77,7 @@ class PolicyOpponent:
         check_observation_metadata(self.policy.metadata, preset, str(self.path))
         self.observation_preset = preset
         from flightcombat.residual import BASE_ACTION_FIELDS, residual_from_metadata
+        from flightcombat.residual import METADATA_KEY as RESIDUAL_KEY
 
         self.residual = residual_from_metadata(self.policy.metadata, config, str(self.path))
         n_fields = len(get_preset(preset))
@@ -85,6 +90,11 @@ class PolicyOpponent:
                 f" {ACTION_DIM}" + (" (its fields and the base pilot's action)"
                                     if self.residual is not None else "")
             )
+        if base_only and self.residual is None:
+            raise ValueError(f"{self.path} is not a residual policy (no {RESIDUAL_KEY!r}"
+                             " in its metadata): only a residual policy has a base pilot to fly"
+                             " alone")
+        self.base_only = base_only
         self.name = f"policy:{self.path}"
         self.envelope = self._envelope(protection, config)
 
@@ -117,7 +127,8 @@ class PolicyOpponent:
         if self.residual is None:
             action = self.policy(observation)
         else:
-            correction = self.policy(self.residual.observe(observation, view))
+            seen = self.residual.observe(observation, view)  # steps the base pilot
+            correction = np.zeros(ACTION_DIM) if self.base_only else self.policy(seen)
             action = self.residual.combine(correction, f"{self.path}: residual action")
         if self.envelope is None:
             return action

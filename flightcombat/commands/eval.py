@@ -75,6 +75,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--protection", choices=("auto", "on", "off"), default="auto",
                    help="F-16: fly the policy behind envelope protection (g limiter, ground"
                         " collision avoidance): auto (default) as its metadata says, on, off")
+    p.add_argument("--base-only", action="store_true",
+                   help="F-16: fly a residual policy's base pilot alone (its correction held"
+                        " at 0, behind the same protection): the baseline it is measured"
+                        " against")
     p.add_argument("--record", type=Path, metavar="DIR",
                    help="F-16: write a replay (.rrd and .acmi) of the first engagement against"
                         " each opponent into DIR")
@@ -188,13 +192,15 @@ class F16Report:
 
     def __init__(self, report: Any, starts: tuple[str, ...], seed: int, wall_s: float,
                  recordings: dict[str, list[str]], protection: dict[str, Any] | None = None,
-                 residual: dict[str, Any] | None = None) -> None:
+                 residual: dict[str, Any] | None = None, base_only: bool = False) -> None:
         self.report, self.starts, self.seed = report, starts, seed
         self.wall_s, self.recordings = wall_s, recordings
         #: The envelope protection the pilot flew behind (its settings), or None.
         self.protection = protection
         #: The scripted pilot a residual policy flew its corrections on (settings), or None.
         self.residual = residual
+        #: Whether the residual policy's correction was held at 0 (``--base-only``).
+        self.base_only = base_only
 
     def lines(self) -> list[str]:
         n = sum(r.episodes for r in self.report.rows)
@@ -204,7 +210,10 @@ class F16Report:
         if self.protection is not None:
             on = [k for k in ("ground", "g_limit", "low_speed") if self.protection.get(k)]
             out.append(f"the pilot flew behind envelope protection ({', '.join(on) or 'none'})")
-        if self.residual is not None:
+        if self.residual is not None and self.base_only:
+            out.append(f"the {self.residual['base']!r} pilot flew alone: the residual policy's"
+                       " correction was held at 0 (--base-only)")
+        elif self.residual is not None:
             out.append(f"the policy flew corrections (up to {self.residual['scale']:g} per axis)"
                        f" on the {self.residual['base']!r} pilot's sticks (a residual policy)")
         for name, files in self.recordings.items():
@@ -214,7 +223,8 @@ class F16Report:
     def to_dict(self) -> dict[str, Any]:
         return {**self.report.to_dict(), "starts": list(self.starts), "seed": self.seed,
                 "wall_s": self.wall_s, "recordings": self.recordings,
-                "protection": self.protection, "residual": self.residual}
+                "protection": self.protection, "residual": self.residual,
+                "base_only": self.base_only}
 
 
 def _safe_name(name: str) -> str:
@@ -230,7 +240,7 @@ F16_CHUNK = 5
 PROTECTION_CHOICES: dict[str, bool | str] = {"auto": "auto", "on": True, "off": False}
 
 
-def _f16_chunk(task: tuple[str, str, dict[str, Any], int, int, int, str]) -> list[Any]:
+def _f16_chunk(task: tuple[str, str, dict[str, Any], int, int, int, str, bool]) -> list[Any]:
     """Episodes [first, stop) of one opponent, numbered as in a single-process evaluation.
 
     Runs in a worker process: the JSBSim executives are built here (they cannot be pickled).
@@ -245,11 +255,11 @@ def _f16_chunk(task: tuple[str, str, dict[str, Any], int, int, int, str]) -> lis
     from flightcombat.jsbsim_env.evaluation import evaluate_pilot
 
     torch.set_num_threads(1)
-    policy_path, name, kwargs, seed, first, stop, protection = task
+    policy_path, name, kwargs, seed, first, stop, protection, base_only = task
     config = DogfightConfig.from_dict(kwargs)
     k = first % len(F16_STARTS)
     starts = F16_STARTS[k:] + F16_STARTS[:k]
-    pilot = PolicyOpponent(policy_path, config, PROTECTION_CHOICES[protection])
+    pilot = PolicyOpponent(policy_path, config, PROTECTION_CHOICES[protection], base_only)
     part = evaluate_pilot(pilot, {name: make_opponent(name, config)},
                           stop - first, seed=seed + first, starts=starts, config=config)
     for r in part.episodes:
@@ -289,13 +299,14 @@ def _eval_f16(args: argparse.Namespace, policy: Any, env_id: str,
         raise ValueError(f"--opponents names an opponent twice: {args.opponents}")
     opponents = {n: make_opponent(n, config) for n in names}
     protection = getattr(args, "protection", "auto")
-    pilot = PolicyOpponent(args.policy_path, config, PROTECTION_CHOICES[protection])
+    base_only = bool(getattr(args, "base_only", False))
+    pilot = PolicyOpponent(args.policy_path, config, PROTECTION_CHOICES[protection], base_only)
     seed = EVAL_SEED_BASE + EVAL_SEED_BLOCK * args.seed
     jobs = args.jobs if args.jobs is not None else _default_jobs()
     if jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {jobs}")
     tasks = [(str(args.policy_path), n, kwargs, seed, k, min(k + F16_CHUNK, args.episodes),
-              protection) for n in names for k in range(0, args.episodes, F16_CHUNK)]
+              protection, base_only) for n in names for k in range(0, args.episodes, F16_CHUNK)]
     bar = tqdm(total=args.episodes * len(names), unit="fight", desc="eval", disable=None)
     t0 = time.perf_counter()
     records: list[Any] = []
@@ -343,7 +354,7 @@ def _eval_f16(args: argparse.Namespace, policy: Any, env_id: str,
     residual = pilot.residual
     return F16Report(report, F16_STARTS, seed, wall_s, recordings,
                      None if envelope is None else envelope.protection.to_dict(),
-                     None if residual is None else residual.settings.to_dict())
+                     None if residual is None else residual.settings.to_dict(), base_only)
 
 
 #: env id -> evaluator(args, policy, env_id, env_kwargs) returning a report with
@@ -369,9 +380,10 @@ def run(args: argparse.Namespace) -> int:
     args.target = args.target or args.policy
     policy_path, env_id, kwargs, policy = resolve_target(args.target, args.env, args.env_kwargs)
     args.policy_path = policy_path
-    if env_id != F16_ENV_ID and (args.opponents or args.record):
-        raise ValueError(f"--opponents and --record are for the F-16 dogfight; {policy_path}"
-                         f" is for {env_id}")
+    f16_only = args.opponents or args.record or getattr(args, "base_only", False)
+    if env_id != F16_ENV_ID and f16_only:
+        raise ValueError(f"--opponents, --record and --base-only are for the F-16 dogfight;"
+                         f" {policy_path} is for {env_id}")
     evaluator = EVALUATORS.get(env_id)
     if evaluator is None:
         raise ValueError(f"no evaluation for env {env_id!r} yet; known:"

@@ -152,3 +152,30 @@ def test_eval_and_the_demo_say_the_policy_corrects_its_base(tmp_path, capsys):
     assert json.loads(out.read_text())["residual"] == RESIDUAL.to_dict()
     shown = _described("zero.pt", PolicyOpponent(path))
     assert shown == "zero.pt (correcting the ace pilot's sticks)"
+
+
+
+def test_base_only_flies_the_base_pilot_alone_and_eval_says_so(tmp_path, capsys):
+    import json
+
+    from flightcombat.cli import main
+
+    torch.manual_seed(0)
+    actor = Actor(len(get_preset(CONFIG.observation)) + 5, 5, (8,))  # random: corrects a lot
+    busy = save_policy(tmp_path / "busy.pt", actor, None, policy_metadata(CONFIG, None, RESIDUAL))
+    alone, _ = _flown_actions(PolicyOpponent(busy, CONFIG, base_only=True), CONFIG)
+    assert alone == _flown_actions(make_opponent("ace", CONFIG), CONFIG)[0]
+    assert _flown_actions(PolicyOpponent(busy, CONFIG), CONFIG)[0] != alone
+    out = tmp_path / "eval.json"
+    assert main(["eval", "--policy", str(busy), "--opponents", "straight", "--episodes", "1",
+                 "--jobs", "1", "--env-kwargs", '{"max_duration_s": 4.0}', "--base-only",
+                 "--json", str(out)]) == 0
+    assert "the 'ace' pilot flew alone" in capsys.readouterr().out
+    assert json.loads(out.read_text())["base_only"] is True
+
+
+def test_base_only_refuses_a_policy_without_a_base(tmp_path):
+    clone = save_policy(tmp_path / "clone.pt", Actor(len(get_preset("gunnery")), 5, (8,)), None,
+                        policy_metadata(CONFIG, None, None))
+    with pytest.raises(ValueError, match=r"clone\.pt is not a residual policy"):
+        PolicyOpponent(clone, CONFIG, base_only=True)
