@@ -149,17 +149,20 @@ class TrimTable:
     Solved nodes are also kept on disk (``$FLIGHTCOMBAT_CACHE_DIR``, default
     ``~/.cache/flightcombat``), keyed by the JSBSim version, the model file's hash, the rate,
     the arena origin and the grid: filling the table over a whole envelope costs ~10 s, which
-    every new process (a rollout worker, a test run) would otherwise pay again. A node solves
-    to the same bits whatever was solved before it (checked), so the cache changes no result.
+    every new process (a rollout worker, a test run) would otherwise pay again.
+
+    Each node is solved on a freshly loaded executive (~5 ms more than the trim itself): a
+    trim on an executive that trimmed other points first lands up to ~1e-14 away, and a 180 s
+    dogfight amplifies that into another fight, so a table filled in another order (another
+    process, a cache written by a run that needed other nodes first) changed evaluation
+    figures by several wins in 100. A node is now the same bits whatever was solved before it
+    and whether it came from the cache (tested), so a seeded engagement flies the same fight
+    on any machine with the same JSBSim.
     """
 
     def __init__(self, profile: AircraftProfile, frame: EnuFrame, sim_rate_hz: float) -> None:
         self._profile = profile
         self._sim_rate_hz = sim_rate_hz
-        # Solved on an executive of its own: a trim leaves state behind (FCS and integrator
-        # history) that a reset does not clear, and a fight must not depend on which
-        # simulator happened to solve which node first.
-        self._fdm: jsbsim.FGFDMExec | None = None
         self._frame = frame
         env = profile.envelope
         self.altitude_origin_m = env.altitude_min_m
@@ -208,10 +211,10 @@ class TrimTable:
     def _node(self, i: int, j: int) -> tuple[float, float, float, float]:
         values = self.nodes.get((i, j))
         if values is None:
-            if self._fdm is None:
-                self._fdm = _load_executive(self._profile, 1.0 / self._sim_rate_hz)
+            # A fresh executive per node: a trim leaves state behind (FCS and integrator
+            # history) that neither a reset nor the next trim clears.
             values = self.nodes[(i, j)] = self._solve(
-                self._fdm,
+                _load_executive(self._profile, 1.0 / self._sim_rate_hz),
                 self.altitude_origin_m + i * self.altitude_step_m,
                 self.speed_origin_mps + j * self.speed_step_mps,
             )
@@ -297,6 +300,9 @@ _CANONICAL_IC = (
 
 #: Where trim tables are cached between processes (see TrimTable); "off" disables it.
 TRIM_CACHE_ENV = "FLIGHTCOMBAT_CACHE_DIR"
+#: Bumped when a node's solution changes, so caches of the old solver are not read.
+#: 2: each node on a fresh executive (1 solved them all on one, in the order needed).
+TRIM_CACHE_VERSION = 2
 
 
 def _trim_cache_file(profile: AircraftProfile, frame: EnuFrame, sim_rate_hz: float) -> Path | None:
@@ -312,6 +318,7 @@ def _trim_cache_file(profile: AircraftProfile, frame: EnuFrame, sim_rate_hz: flo
         return None  # a model from elsewhere: no cache rather than a wrong one
     env = profile.envelope
     key = (
+        TRIM_CACHE_VERSION,
         jsbsim.__version__,
         profile.jsbsim_model,
         sim_rate_hz,

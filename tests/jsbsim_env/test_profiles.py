@@ -90,3 +90,18 @@ def test_trim_cache_round_trips_and_survives_damage(tmp_path, monkeypatch):
     third = TrimTable(profile, frame, 120.0)
     assert third.nodes == {}
     assert third.lookup(5100.0, 243.0) == values
+
+
+def test_a_trim_node_is_the_same_bits_whatever_was_solved_before_it(monkeypatch):
+    # A 180 s dogfight turns a 1e-15 difference in a start's trim into another fight: the
+    # table must not depend on the order a process (or the cache's writer) needed its nodes.
+    from flightcombat.jsbsim_env.simulator import TRIM_CACHE_ENV, TrimTable
+
+    monkeypatch.setenv(TRIM_CACHE_ENV, "off")
+    profile = load_profile("f16")
+    frame = EnuFrame(math.radians(37.0), math.radians(-116.0))
+    nodes = [(10, 8), (12, 20), (3, 5), (20, 15)]
+    forward, backward = TrimTable(profile, frame, 120.0), TrimTable(profile, frame, 120.0)
+    solved_forward = [forward._node(*n) for n in nodes]
+    solved_backward = [backward._node(*n) for n in reversed(nodes)][::-1]
+    assert solved_forward == solved_backward
