@@ -154,7 +154,6 @@ def test_eval_and_the_demo_say_the_policy_corrects_its_base(tmp_path, capsys):
     assert shown == "zero.pt (correcting the ace pilot's sticks)"
 
 
-
 def test_base_only_flies_the_base_pilot_alone_and_eval_says_so(tmp_path, capsys):
     import json
 
