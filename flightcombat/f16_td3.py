@@ -16,6 +16,8 @@ Config (see ``configs/f16_vs_bc.toml``)::
                    # ground collision avoidance), flightcombat.autopilot.envelope
     [residual]     # optional: the learner flies corrections on a scripted pilot's sticks
                    # (base = "ace", scale = 0.5), flightcombat.residual
+    [tactics]      # optional, instead: the learner sets a pursuit pilot's tactic offsets
+                   # (base = "ace", hold_steps = 10), flightcombat.residual
     [td3]          # flightcombat.td3.TD3Config (bc, bc_weight, bc_anneal_updates, ...)
     [train]        # flightcombat.td3.TrainConfig
 
@@ -37,7 +39,10 @@ scale * u)``, and its observation ends with the base's action (see :mod:`flightc
 the protection, if any, filters the sum. The replay keeps ``u``. Demonstrations cannot seed such
 a run (their actions are whole sticks, not corrections), and an actor started from nothing
 starts with a zero output layer (``[td3] actor_init = "zero_output"`` is implied), so that the
-run begins by flying the base pilot exactly.
+run begins by flying the base pilot exactly. A ``[tactics]`` table
+(:class:`~flightcombat.residual.TacticsConfig`) is the same with the learner's action four
+tactic offsets held for ``hold_steps`` env steps (one learner step, rewards summed), and its
+observation ending with the base's pursuit mode.
 """
 
 from __future__ import annotations
@@ -61,12 +66,19 @@ from flightcombat.curriculum import CurriculumConfig, OpponentCurriculum, Oppone
 from flightcombat.jsbsim_env.engagement import DogfightConfig
 from flightcombat.jsbsim_env.observations import get_preset
 from flightcombat.residual import METADATA_KEY as RESIDUAL_KEY
-from flightcombat.residual import ResidualConfig, ResidualPilot
+from flightcombat.residual import (
+    TACTICS_KEY,
+    ResidualConfig,
+    ResidualPilot,
+    TacticalPilot,
+    TacticsConfig,
+)
 
 ENV_ID = "flightcombat/F16Dogfight-v0"
 #: Top-level keys of an ``f16_td3`` config besides ``trainer``.
 TOP_LEVEL_KEYS = frozenset(
-    {"env", "init", "demos", "curriculum", "protection", "residual", "td3", "train"}
+    {"env", "init", "demos", "curriculum", "protection", "residual", "tactics", "td3",
+     "train"}
 )
 
 
@@ -111,7 +123,7 @@ def env_config_dict(config: DogfightConfig) -> dict[str, Any]:
 
 def policy_metadata(config: DogfightConfig,
                     protection: EnvelopeProtectionConfig | None = None,
-                    residual: ResidualConfig | None = None) -> dict[str, Any]:
+                    residual: ResidualConfig | TacticsConfig | None = None) -> dict[str, Any]:
     """What every policy file of an F-16 run carries, so ``policy:`` loaders accept it."""
     from flightcombat.jsbsim_env.observations import observation_metadata
 
@@ -123,7 +135,8 @@ def policy_metadata(config: DogfightConfig,
     if protection is not None:
         meta[METADATA_KEY] = protection.to_dict()
     if residual is not None:
-        meta[RESIDUAL_KEY] = residual.to_dict()
+        meta[TACTICS_KEY if isinstance(residual, TacticsConfig) else RESIDUAL_KEY] = \
+            residual.to_dict()
     return meta
 
 
@@ -198,22 +211,27 @@ class ProtectedActions(gym.Wrapper):
 
 
 class ResidualActions(gym.Wrapper):
-    """The learner's action as a correction to a scripted pilot's (:mod:`flightcombat.residual`).
+    """The learner's action through a layer on a scripted pilot (:mod:`flightcombat.residual`):
+    a correction to its sticks (``[residual]``) or its tactics (``[tactics]``).
 
-    Action space ``[-1, 1]^5`` (the correction ``u``); observation space the env's with the
-    base pilot's action appended. ``info["base_action"]`` is what the base flew this step.
+    Action space ``[-1, 1]^layer.action_dim``; observation space the env's with the layer's
+    ``extra_fields`` appended. A tactics decision is held for ``hold_steps`` env steps (their
+    rewards summed: one learner step); ``info["base_action"]`` is what the base flew last.
     """
 
-    def __init__(self, env: gym.Env, residual: ResidualConfig) -> None:
+    def __init__(self, env: gym.Env, residual: ResidualConfig | TacticsConfig) -> None:
         super().__init__(env)
-        self.pilot = ResidualPilot(residual, env.unwrapped.config)
+        cls = TacticalPilot if isinstance(residual, TacticsConfig) else ResidualPilot
+        self.pilot = cls(residual, env.unwrapped.config)
         inner = env.observation_space
+        n = len(self.pilot.extra_fields)
+        low = -1.0 if cls is ResidualPilot else 0.0
         self.observation_space = gym.spaces.Box(
-            np.concatenate([inner.low, -np.ones(5)]).astype(np.float32),
-            np.concatenate([inner.high, np.ones(5)]).astype(np.float32),
+            np.concatenate([inner.low, np.full(n, low)]).astype(np.float32),
+            np.concatenate([inner.high, np.ones(n)]).astype(np.float32),
             dtype=np.float32,
         )
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (5,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (self.pilot.action_dim,), dtype=np.float32)
 
     def _view(self) -> Any:
         return self.env.unwrapped.engagement.views[0]
@@ -224,20 +242,28 @@ class ResidualActions(gym.Wrapper):
         return self.pilot.observe(obs, self._view()), info
 
     def step(self, action):
-        flown = self.pilot.combine(action, "learner residual action")
-        info_base = self.pilot.base_action.copy()
-        obs, reward, terminated, truncated, info = self.env.step(flown)
+        total, k = 0.0, 0
+        while True:
+            flown = self.pilot.combine(action, "learner residual action")
+            info_base = self.pilot.base_action.copy()
+            obs, reward, terminated, truncated, info = self.env.step(flown)
+            total += float(reward)
+            k += 1
+            if terminated or truncated or k == self.pilot.hold_steps:
+                break
+            self.pilot.observe(obs, self._view())  # the held decision's next env step
         info["base_action"] = info_base
         if terminated or truncated:  # no next decision: the base pilot is not asked again
-            obs = self.pilot.with_base_action(obs)
+            obs = self.pilot.with_extra(obs)
         else:
             obs = self.pilot.observe(obs, self._view())
-        return obs, reward, terminated, truncated, info
+        return obs, total, terminated, truncated, info
 
 
 def make_env_factory(config: DogfightConfig, first_opponent: str,
                      protection: EnvelopeProtectionConfig | None = None,
-                     residual: ResidualConfig | None = None) -> Callable[[], Any]:
+                     residual: ResidualConfig | TacticsConfig | None = None
+                     ) -> Callable[[], Any]:
     def make() -> OpponentPool:
         import flightcombat  # noqa: F401  (registers the envs)
 
@@ -263,8 +289,9 @@ class F16Setup:
     train: Any
     #: None: the learner flies bare.
     protection: EnvelopeProtectionConfig | None = None
-    #: None: the learner flies the sticks itself, not corrections to a base pilot's.
-    residual: ResidualConfig | None = None
+    #: None: the learner flies the sticks itself; else the layer it flies on a base pilot
+    #: (``[residual]``: stick corrections, ``[tactics]``: tactic offsets).
+    residual: ResidualConfig | TacticsConfig | None = None
 
     def extra_config(self) -> dict[str, Any]:
         extra = {
@@ -276,7 +303,8 @@ class F16Setup:
         if self.protection is not None:
             extra["protection"] = self.protection.to_dict()
         if self.residual is not None:
-            extra["residual"] = self.residual.to_dict()
+            key = "tactics" if isinstance(self.residual, TacticsConfig) else "residual"
+            extra[key] = self.residual.to_dict()
         return extra
 
 
@@ -287,6 +315,9 @@ def setup_from_doc(
     from flightcombat.td3 import TD3Config, TrainConfig
 
     check_top_level_keys(doc, TOP_LEVEL_KEYS, "f16_td3")
+    if "residual" in doc and "tactics" in doc:
+        raise ConfigError("[residual] and [tactics] cannot both be given: the learner builds on"
+                          " its base pilot one way (stick corrections or tactic offsets)")
     train_table = {**config_table(doc, "train"), **dict(train_overrides or {})}
     setup = F16Setup(
         env_config=DogfightConfig.from_dict(config_table(doc, "env")),
@@ -298,17 +329,24 @@ def setup_from_doc(
         protection=(EnvelopeProtectionConfig.from_dict(config_table(doc, "protection"))
                     if "protection" in doc else None),
         residual=(ResidualConfig.from_dict(config_table(doc, "residual"))
-                  if "residual" in doc else None),
+                  if "residual" in doc else
+                  TacticsConfig.from_dict(config_table(doc, "tactics"))
+                  if "tactics" in doc else None),
     )
     if setup.residual is not None:
+        table = "tactics" if isinstance(setup.residual, TacticsConfig) else "residual"
         # The base must exist before anything trains (names the bad key at once).
-        ResidualPilot(setup.residual, setup.env_config)
+        (TacticalPilot if table == "tactics" else ResidualPilot)(
+            setup.residual, setup.env_config, f"[{table}]")
         if setup.demos.path:
             raise ConfigError(
-                "[demos] cannot seed a [residual] run: demonstrations record whole stick"
-                " positions, the residual learner's actions are corrections to the base pilot's;"
+                f"[demos] cannot seed a [{table}] run: demonstrations record whole stick"
+                f" positions, the {table} learner's actions are offsets on the base pilot's;"
                 " drop [demos] (the base pilot is the expert)"
             )
+        if setup.init.policy and table == "tactics":
+            raise ConfigError("[init] policy cannot start a [tactics] run: policies fly sticks,"
+                              " a tactics learner chooses offsets; drop [init]")
         if setup.td3.actor_init == "default" and not setup.init.policy:
             setup.td3 = dataclasses.replace(setup.td3, actor_init="zero_output")
     if setup.train.validation_every_episodes == 0:

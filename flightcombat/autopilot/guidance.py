@@ -146,6 +146,25 @@ def offset_aim(aim: Aim, line_of_sight: Vector, min_angle_rad: float) -> Aim:
                aim.rel_velocity_mps)
 
 
+#: The steepest aim a tilt gives (rad): the vertical itself has no heading to keep.
+_MAX_TILTED_ELEVATION_RAD = 80.0 * DEG_TO_RAD
+
+
+def tilted_up(aim: Aim, angle_rad: float) -> Aim:
+    """``aim`` turned up by ``angle_rad`` (down if negative) in its vertical plane, at the
+    same distance, its elevation kept within +-80 deg: a tactic's vertical offset (a high or
+    low yo-yo, a climbing break)."""
+    x, y, z = aim.rel_position_m
+    d = aim.distance_m
+    h = math.hypot(x, y)
+    if d < _MIN_AIM_DISTANCE_M or h < 1e-9:
+        return aim
+    lim = _MAX_TILTED_ELEVATION_RAD
+    elevation = min(max(math.atan2(z, h) + angle_rad, -lim), lim)
+    k = d * math.cos(elevation) / h
+    return Aim((x * k, y * k, d * math.sin(elevation)), aim.rel_velocity_mps)
+
+
 def _cross(a: Vector, b: Vector) -> Vector:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 

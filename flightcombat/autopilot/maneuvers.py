@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -50,6 +51,7 @@ from flightcombat.autopilot.guidance import (
     lead_pursuit,
     offset_aim,
     pure_pursuit,
+    tilted_up,
 )
 from flightcombat.autopilot.outer import Autopilot
 from flightcombat.jsbsim_env.seat import SeatView
@@ -255,6 +257,29 @@ class ClimbPilot(AutopilotPilot):
         return ap.fly(s, cmd.roll_error_rad, cmd.load_factor_g, speed_mps=self.level_speed_mps)
 
 
+@dataclass(frozen=True, slots=True)
+class TacticBias:
+    """Offsets a higher level (a learned tactic policy, :mod:`flightcombat.residual`) puts on
+    the pursuit expert's tactics; all zero (or ``max_pull_g`` None) is the expert itself.
+
+    ``lead_bias_s`` is added to the lead time of lead pursuit and subtracted from the lag time
+    of lag pursuit (positive: cut the corner more); ``climb_rad`` tilts the aim of lead, lag
+    and break up (positive) or down in its vertical plane (a yo-yo, a vertical break);
+    ``speed_bias_mps`` is added to the speed the throttle flies; ``pull_fraction`` caps the
+    load factor asked at that fraction of the expert's own g limit (1: no cap). The gun
+    solution and the merge are flown as the expert aims them: their aim is the gun's.
+    """
+
+    lead_bias_s: float = 0.0
+    climb_rad: float = 0.0
+    speed_bias_mps: float = 0.0
+    pull_fraction: float = 1.0
+
+
+#: The pursuit modes whose aim a :class:`TacticBias` tilts.
+BIASED_MODES = ("lead", "lag", "break")
+
+
 class PursuitExpert(AutopilotPilot):
     """The full pursuit expert (see the module table and :class:`PursuitConfig`).
 
@@ -282,6 +307,8 @@ class PursuitExpert(AutopilotPilot):
     def __init__(self, config: AutopilotConfig | None = None, dt_s: float | None = None) -> None:
         super().__init__(config, dt_s)
         self.mode = "pursuit"
+        #: Set by a tactic layer before each :meth:`act`; None flies the expert unchanged.
+        self.bias: TacticBias | None = None
 
     def start(self, view: SeatView) -> None:
         self.mode = "pursuit"
@@ -303,8 +330,16 @@ class PursuitExpert(AutopilotPilot):
                 and g.gun_angle_rad > 0.5 * math.pi)
 
     def choose_aim(self, view: SeatView) -> tuple[str, Aim]:
+        mode, aim = self._expert_aim(view)
+        b = self.bias
+        if b is not None and b.climb_rad != 0.0 and mode in BIASED_MODES:
+            aim = tilted_up(aim, b.climb_rad)
+        return mode, aim
+
+    def _expert_aim(self, view: SeatView) -> tuple[str, Aim]:
         p = self.config.pursuit
         g = view.geometry
+        b = self.bias
         if self.threatened(view):
             # Break: the nose at the attacker at the g limit (the steering saturates), which
             # puts the lift vector on it, raises its angle off and denies it a gun solution.
@@ -320,10 +355,13 @@ class PursuitExpert(AutopilotPilot):
         elif self._lag(g, p):
             # In front of the target's wing line, close: a pursuit curve would overshoot
             # (and fly a scissors); aim behind it and turn the angle into position.
-            mode, aim = "lag", lag_pursuit(view, p.lag_s)
+            lag_s = p.lag_s if b is None else max(p.lag_s - b.lead_bias_s, 0.0)
+            mode, aim = "lag", lag_pursuit(view, lag_s)
         else:
             speed = max(view.own.airspeed_mps, 1.0)
             lead_s = min(p.lead_fraction * g.range_m / speed, p.max_lead_s)
+            if b is not None:
+                lead_s = max(lead_s + b.lead_bias_s, 0.0)
             mode, aim = "lead", lead_pursuit(view, lead_s)
         if g.range_m > p.open_fire_range_m:
             los = pure_pursuit(view).rel_position_m
@@ -338,18 +376,27 @@ class PursuitExpert(AutopilotPilot):
         tas_per_mach = s.airspeed_mps / max(s.mach, 1e-3)
         max_speed = min(p.max_cas_mps * tas_per_cas, p.max_mach * tas_per_mach)
         turning = g.gun_angle_rad > p.turning_angle_deg * DEG_TO_RAD and mode != "gun"
+        bias = 0.0 if self.bias is None else self.bias.speed_bias_mps
         if turning or mode == "merge":
             # Corner speed: a head-on closure is no overtake to brake off.
-            return min(p.corner_cas_mps * tas_per_cas, max_speed)
+            speed = p.corner_cas_mps * tas_per_cas
+            return min(speed + bias if bias else speed, max_speed)
         want = closure_schedule_mps(g.range_m - p.desired_range_m, p)
         speed = s.airspeed_mps + (want - g.closure_mps)
+        if bias:
+            speed += bias
         return min(max(speed, p.min_fight_speed_mps), max_speed)
+
 
     def fly(self, view: SeatView) -> np.ndarray:
         s = view.own
         mode, aim = self.choose_aim(view)
         aim = self.protections.low_energy(s, self.protections.soft_deck(s, aim))
         cmd = self.steering.point(s, aim, track=mode in ("gun", "merge"))
+        b = self.bias
+        if b is not None and b.pull_fraction < 1.0:  # before the protections: they may pull
+            cmd.load_factor_g = min(cmd.load_factor_g,
+                                    b.pull_fraction * self.config.inner.max_load_factor_g)
         cmd, recovering = self.protected(view, cmd)
         if recovering:
             mode = "recover"
@@ -434,6 +481,7 @@ __all__ = [
     "MANEUVERS",
     "AcePilot",
     "BreakTurnPilot",
+    "TacticBias",
     "AutopilotPilot",
     "ClimbPilot",
     "LevelTurnPilot",

@@ -76,24 +76,29 @@ class PolicyOpponent:
             )
         check_observation_metadata(self.policy.metadata, preset, str(self.path))
         self.observation_preset = preset
-        from flightcombat.residual import BASE_ACTION_FIELDS, residual_from_metadata
         from flightcombat.residual import METADATA_KEY as RESIDUAL_KEY
+        from flightcombat.residual import TACTICS_KEY, residual_from_metadata
 
+        #: The layer on a scripted pilot the policy flies through (residual or tactics), or None.
         self.residual = residual_from_metadata(self.policy.metadata, config, str(self.path))
         n_fields = len(get_preset(preset))
+        act_dim = ACTION_DIM
         if self.residual is not None:
-            n_fields += len(BASE_ACTION_FIELDS)
-        if self.policy.obs_dim != n_fields or self.policy.act_dim != ACTION_DIM:
+            n_fields += len(self.residual.extra_fields)
+            act_dim = self.residual.action_dim
+        if self.policy.obs_dim != n_fields or self.policy.act_dim != act_dim:
             raise ValueError(
                 f"{self.path}: the policy maps {self.policy.obs_dim} observations to"
                 f" {self.policy.act_dim} actions; the {preset!r} env has {n_fields} and"
-                f" {ACTION_DIM}" + (" (its fields and the base pilot's action)"
-                                    if self.residual is not None else "")
+                f" {act_dim}" + (" (its fields and its base pilot's)"
+                                 if self.residual is not None else "")
             )
         if base_only and self.residual is None:
-            raise ValueError(f"{self.path} is not a residual policy (no {RESIDUAL_KEY!r}"
-                             " in its metadata): only a residual policy has a base pilot to fly"
-                             " alone")
+            raise ValueError(f"{self.path} is not a residual or tactics policy (no"
+                             f" {RESIDUAL_KEY!r} or {TACTICS_KEY!r} in its metadata): only such"
+                             " a policy has a base pilot to fly alone")
+        self._held: np.ndarray | None = None
+        self._steps = 0
         self.base_only = base_only
         self.name = f"policy:{self.path}"
         self.envelope = self._envelope(protection, config)
@@ -122,14 +127,20 @@ class PolicyOpponent:
             self.envelope.reset(seed)
         if self.residual is not None:
             self.residual.reset(seed)
+        self._held, self._steps = None, 0
 
     def act(self, observation: np.ndarray, view: SeatView) -> np.ndarray:
         if self.residual is None:
             action = self.policy(observation)
         else:
-            seen = self.residual.observe(observation, view)  # steps the base pilot
-            correction = np.zeros(ACTION_DIM) if self.base_only else self.policy(seen)
-            action = self.residual.combine(correction, f"{self.path}: residual action")
+            layer = self.residual
+            seen = layer.observe(observation, view)  # a residual's base pilot flies its step
+            # A decision is held for the layer's hold_steps, as in training.
+            if self._held is None or self._steps % layer.hold_steps == 0:
+                self._held = (np.zeros(layer.action_dim) if self.base_only
+                              else self.policy(seen))
+            self._steps += 1
+            action = layer.combine(self._held, f"{self.path}: residual action")
         if self.envelope is None:
             return action
         return self.envelope.filter(view, action)

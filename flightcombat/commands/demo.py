@@ -89,7 +89,9 @@ def _described(name: str, pilot: Any) -> str:
     notes = []
     residual = getattr(pilot, "residual", None)
     if residual is not None:
-        notes.append(f"correcting the {residual.settings.base} pilot's sticks")
+        base = residual.settings.base
+        notes.append(f"choosing the {base} pilot's tactics" if residual.kind == "tactics"
+                     else f"correcting the {base} pilot's sticks")
     if getattr(pilot, "envelope", None) is not None:
         notes.append("behind envelope protection")
     return f"{name} ({', '.join(notes)})" if notes else name

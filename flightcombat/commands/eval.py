@@ -192,7 +192,8 @@ class F16Report:
 
     def __init__(self, report: Any, starts: tuple[str, ...], seed: int, wall_s: float,
                  recordings: dict[str, list[str]], protection: dict[str, Any] | None = None,
-                 residual: dict[str, Any] | None = None, base_only: bool = False) -> None:
+                 residual: dict[str, Any] | None = None, base_only: bool = False,
+                 layer: str | None = None) -> None:
         self.report, self.starts, self.seed = report, starts, seed
         self.wall_s, self.recordings = wall_s, recordings
         #: The envelope protection the pilot flew behind (its settings), or None.
@@ -201,6 +202,8 @@ class F16Report:
         self.residual = residual
         #: Whether the residual policy's correction was held at 0 (``--base-only``).
         self.base_only = base_only
+        #: What the policy flew on its base (the layer's ``describe()``), or None.
+        self.layer = layer
 
     def lines(self) -> list[str]:
         n = sum(r.episodes for r in self.report.rows)
@@ -211,11 +214,10 @@ class F16Report:
             on = [k for k in ("ground", "g_limit", "low_speed") if self.protection.get(k)]
             out.append(f"the pilot flew behind envelope protection ({', '.join(on) or 'none'})")
         if self.residual is not None and self.base_only:
-            out.append(f"the {self.residual['base']!r} pilot flew alone: the residual policy's"
-                       " correction was held at 0 (--base-only)")
+            out.append(f"the {self.residual['base']!r} pilot flew alone: the policy's"
+                       " layer on it was held at 0 (--base-only)")
         elif self.residual is not None:
-            out.append(f"the policy flew corrections (up to {self.residual['scale']:g} per axis)"
-                       f" on the {self.residual['base']!r} pilot's sticks (a residual policy)")
+            out.append(f"the policy flew {self.layer}")
         for name, files in self.recordings.items():
             out.append(f"replay of the first engagement vs {name}: {', '.join(files)}")
         return out
@@ -354,7 +356,8 @@ def _eval_f16(args: argparse.Namespace, policy: Any, env_id: str,
     residual = pilot.residual
     return F16Report(report, F16_STARTS, seed, wall_s, recordings,
                      None if envelope is None else envelope.protection.to_dict(),
-                     None if residual is None else residual.settings.to_dict(), base_only)
+                     None if residual is None else residual.settings.to_dict(), base_only,
+                     None if residual is None else residual.describe())
 
 
 #: env id -> evaluator(args, policy, env_id, env_kwargs) returning a report with

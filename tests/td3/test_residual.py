@@ -176,5 +176,5 @@ def test_base_only_flies_the_base_pilot_alone_and_eval_says_so(tmp_path, capsys)
 def test_base_only_refuses_a_policy_without_a_base(tmp_path):
     clone = save_policy(tmp_path / "clone.pt", Actor(len(get_preset("gunnery")), 5, (8,)), None,
                         policy_metadata(CONFIG, None, None))
-    with pytest.raises(ValueError, match=r"clone\.pt is not a residual policy"):
+    with pytest.raises(ValueError, match=r"clone\.pt is not a residual or tactics policy"):
         PolicyOpponent(clone, CONFIG, base_only=True)

@@ -1,0 +1,157 @@
+"""The tactics layer (flightcombat.residual.TacticalPilot, ``[tactics]`` in f16_td3): a
+learner's tactic offsets on the ace's pursuit, in real JSBSim engagements."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from flightcombat.autopilot.guidance import Aim, tilted_up
+from flightcombat.autopilot.maneuvers import TacticBias
+from flightcombat.bc.policy_opponent import PolicyOpponent
+from flightcombat.config import ConfigError
+from flightcombat.envs import make_opponent
+from flightcombat.f16_td3 import make_env_factory, policy_metadata, setup_from_doc, train_f16
+from flightcombat.jsbsim_env.engagement import DogfightConfig, Engagement
+from flightcombat.jsbsim_env.observations import get_preset
+from flightcombat.jsbsim_env.runner import fly_engagement
+from flightcombat.residual import (
+    METADATA_KEY,
+    MODE_FIELDS,
+    TACTIC_FIELDS,
+    TACTICS_KEY,
+    TacticalPilot,
+    TacticsConfig,
+)
+from flightcombat.td3 import Actor, load_policy, save_policy
+
+CONFIG = DogfightConfig(max_duration_s=20.0, observation="gunnery")
+TACTICS = TacticsConfig(base="ace", hold_steps=5)
+N_OBS = len(get_preset("gunnery"))
+
+
+def constant_tactics_policy(path, tactic, tactics=TACTICS, config=CONFIG):
+    """A tactics policy that always chooses ``tactic`` (pre-tanh output bias)."""
+    actor = Actor(N_OBS + len(MODE_FIELDS), len(TACTIC_FIELDS), (8,))
+    with torch.no_grad():
+        for p in actor.parameters():
+            p.zero_()
+        last = [m for m in actor.modules() if isinstance(m, torch.nn.Linear)][-1]
+        last.bias.copy_(torch.atanh(torch.tensor(tactic, dtype=torch.float32)))
+    return save_policy(path, actor, None, policy_metadata(config, None, tactics))
+
+
+def _fly(blue, seed=3, start="neutral"):
+    flown = []
+    result = fly_engagement(blue, make_opponent("autopilot", CONFIG), seed=seed, start=start,
+                            engagement=Engagement(CONFIG),
+                            on_step=lambda e: flown.append(e.views[0].own_last_action))
+    return flown, result
+
+
+def test_zero_tactics_fly_the_ace_exactly(tmp_path):
+    policy = PolicyOpponent(constant_tactics_policy(tmp_path / "zero.pt", [0, 0, 0, 0]), CONFIG)
+    assert policy.residual.kind == "tactics"
+    as_policy, result = _fly(policy)
+    as_ace, ace_result = _fly(make_opponent("ace", CONFIG))
+    assert len(as_policy) > 100 and as_policy == as_ace  # bit for bit
+    assert (result.winner, result.reason) == (ace_result.winner, ace_result.reason)
+
+
+def test_a_tactic_changes_the_flight_and_base_only_flies_the_ace(tmp_path):
+    path = constant_tactics_policy(tmp_path / "climb.pt", [0.0, 0.8, 0.5, -0.5])
+    climbing, _ = _fly(PolicyOpponent(path, CONFIG))
+    as_ace, _ = _fly(make_opponent("ace", CONFIG))
+    assert climbing != as_ace
+    base_only, _ = _fly(PolicyOpponent(path, CONFIG, base_only=True))
+    assert base_only == as_ace
+
+
+def test_tilted_up_turns_the_aim_in_its_vertical_plane():
+    aim = Aim((1000.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    up = tilted_up(aim, math.radians(30.0))
+    x, y, z = up.rel_position_m
+    assert math.isclose(math.degrees(math.atan2(z, x)), 30.0) and y == 0.0
+    assert math.isclose(up.distance_m, 1000.0)
+    steep = tilted_up(Aim((0.0, 100.0, 500.0), (0.0, 0.0, 0.0)), math.radians(60.0))
+    assert math.isclose(math.degrees(math.atan2(steep.rel_position_m[2],
+                                                steep.rel_position_m[1])), 80.0)
+
+
+def test_the_knobs_map_to_the_bias_and_bad_actions_are_refused():
+    pilot = TacticalPilot(TacticsConfig(lead_bias_s=2.0, climb_deg=30.0, speed_bias_mps=50.0,
+                                        min_pull_fraction=0.5), CONFIG)
+    assert pilot.bias([0, 0, 0, 0]) == TacticBias()
+    b = pilot.bias([1.0, -0.5, 0.2, -1.0])
+    assert b.lead_bias_s == 2.0 and math.isclose(b.climb_rad, math.radians(-15.0))
+    assert math.isclose(b.speed_bias_mps, 10.0) and b.pull_fraction == 0.5
+    assert pilot.bias([0, 0, 0, 0.7]).pull_fraction == 1.0  # u >= 0: no cap
+    with pytest.raises(ValueError, match="climb is not finite"):
+        pilot.bias([0, np.nan, 0, 0])
+    with pytest.raises(ValueError, match=r"expected 4 values .*shape \(5,\)"):
+        pilot.bias(np.zeros(5))
+
+
+def test_the_wrapper_holds_a_tactic_and_shows_the_base_mode():
+    env = make_env_factory(CONFIG, "straight", None, TACTICS)()
+    obs, _ = env.reset(seed=0, options={"start": "neutral"})
+    assert obs.shape == (N_OBS + len(MODE_FIELDS),) == env.observation_space.shape
+    assert env.action_space.shape == (4,)
+    assert not obs[-len(MODE_FIELDS):].any()  # no mode before the first step
+    engagement = env.unwrapped.engagement
+    obs, _, terminated, truncated, _ = env.step(np.zeros(4, dtype=np.float32))
+    assert engagement.step_count == 5  # one learner step: hold_steps env steps
+    assert obs[-len(MODE_FIELDS):].sum() == 1.0 and not (terminated or truncated)
+
+
+@pytest.mark.parametrize(
+    "table, match",
+    [
+        ({"tactics": {"base": "straight"}}, "has no pursuit tactics"),
+        ({"tactics": {"base": "red_baron"}}, "is not a scripted pilot"),
+        ({"tactics": {"hold_steps": 0}}, "tactics.hold_steps"),
+        ({"tactics": {"climb_deg": 95.0}}, "tactics.climb_deg"),
+        ({"tactics": {"hold": 3}}, "hold"),
+        ({"tactics": {}, "residual": {}}, r"\[residual\] and \[tactics\] cannot both"),
+        ({"tactics": {}, "demos": {"path": "demos.npz"}}, r"\[demos\] cannot seed a \[tactics\]"),
+        ({"tactics": {}, "init": {"policy": "models/bc_opponent.pt"}}, r"\[init\] policy cannot"),
+    ],
+)
+def test_bad_tactics_tables_name_what_is_wrong(table, match):
+    with pytest.raises(ConfigError, match=match):
+        setup_from_doc({"trainer": "f16_td3", "curriculum": {"stages": ["straight"]}, **table})
+
+
+def test_a_policy_with_both_layers_or_the_wrong_size_is_refused(tmp_path):
+    path = constant_tactics_policy(tmp_path / "both.pt", [0, 0, 0, 0])
+    payload = torch.load(path, weights_only=False)
+    payload["metadata"][METADATA_KEY] = {"base": "ace", "scale": 0.5}
+    torch.save(payload, path)
+    with pytest.raises(ValueError, match=r"both\.pt: metadata has both"):
+        PolicyOpponent(path, CONFIG)
+    payload["metadata"].pop(METADATA_KEY)
+    payload["metadata"][TACTICS_KEY]["base"] = "autopilot"
+    torch.save(payload, path)
+    assert PolicyOpponent(path, CONFIG).residual.settings.base == "autopilot"
+    payload["metadata"].pop(TACTICS_KEY)  # a 4-output policy read as a stick policy
+    torch.save(payload, path)
+    with pytest.raises(ValueError, match=f"maps {N_OBS + len(MODE_FIELDS)} observations to 4"):
+        PolicyOpponent(path, CONFIG)
+
+
+def test_a_tactics_run_starts_as_the_ace_and_its_policies_carry_the_tactics(tmp_path):
+    doc = {
+        "env": {"max_duration_s": 3.0, "observation": "gunnery"},
+        "tactics": {"base": "ace", "hold_steps": 5},
+        "curriculum": {"stages": ["straight"], "advance_win_rate": 0.5},
+        "td3": {"hidden_sizes": [16, 16], "batch_size": 8, "buffer_size": 500, "warmup": 0,
+                "warmup_unit": "steps"},
+        "train": {"total_steps": 12, "validation_every_episodes": 1, "validation_episodes": 1,
+                  "log_every_steps": 6, "checkpoint_every_steps": 6, "progress": False},
+    }
+    setup = setup_from_doc(doc)
+    assert setup.residual == TACTICS and setup.td3.actor_init == "zero_output"
+    policy = load_policy(train_f16(setup, tmp_path / "run").policy_path)
+    assert policy.metadata[TACTICS_KEY] == TACTICS.to_dict()
+    assert (policy.obs_dim, policy.act_dim) == (N_OBS + len(MODE_FIELDS), 4)
