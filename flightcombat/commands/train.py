@@ -18,7 +18,8 @@ TD3 config (see ``configs/pendulum_td3.toml``)::
 F-16 dogfight config (``trainer = "f16_td3"``, see ``configs/f16_vs_bc.toml`` and
 ``flightcombat.f16_td3``): tables ``[env]``, ``[init]``, ``[demos]``, ``[curriculum]``,
 ``[protection]`` (optional: envelope protection for the learner), ``[residual]`` (optional:
-the learner flies corrections on a scripted pilot's sticks), ``[td3]``, ``[train]``.
+the learner flies corrections on a scripted pilot's sticks), ``[tactics]`` (optional, instead:
+it sets a pursuit pilot's tactic offsets), ``[td3]``, ``[train]``.
 """
 
 from __future__ import annotations
@@ -195,8 +196,8 @@ TRAINERS: dict[str, tuple[Callable[..., int], frozenset[str]]] = {
     # F-16 dogfight with init policy, demos and opponent curriculum (flightcombat.f16_td3).
     "f16_td3": (
         _run_f16_td3,
-        frozenset({"env", "init", "demos", "curriculum", "protection", "residual", "td3",
-                   "train"}),
+        frozenset({"env", "init", "demos", "curriculum", "protection", "residual", "tactics",
+                   "td3", "train"}),
     ),
 }
 

@@ -155,3 +155,10 @@ def test_a_tactics_run_starts_as_the_ace_and_its_policies_carry_the_tactics(tmp_
     policy = load_policy(train_f16(setup, tmp_path / "run").policy_path)
     assert policy.metadata[TACTICS_KEY] == TACTICS.to_dict()
     assert (policy.obs_dim, policy.act_dim) == (N_OBS + len(MODE_FIELDS), 4)
+
+
+def test_the_train_command_accepts_every_table_the_f16_trainer_reads():
+    from flightcombat.commands.train import TRAINERS
+    from flightcombat.f16_td3 import TOP_LEVEL_KEYS
+
+    assert TRAINERS["f16_td3"][1] == TOP_LEVEL_KEYS
