@@ -76,9 +76,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="F-16: fly the policy behind envelope protection (g limiter, ground"
                         " collision avoidance): auto (default) as its metadata says, on, off")
     p.add_argument("--base-only", action="store_true",
-                   help="F-16: fly a residual policy's base pilot alone (its correction held"
-                        " at 0, behind the same protection): the baseline it is measured"
-                        " against")
+                   help="F-16: fly a residual or tactics policy's base pilot alone (its"
+                        " correction or tactic held at 0, behind the same protection): the"
+                        " baseline it is measured against")
     p.add_argument("--record", type=Path, metavar="DIR",
                    help="F-16: write a replay (.rrd and .acmi) of the first engagement against"
                         " each opponent into DIR")
@@ -198,7 +198,8 @@ class F16Report:
         self.wall_s, self.recordings = wall_s, recordings
         #: The envelope protection the pilot flew behind (its settings), or None.
         self.protection = protection
-        #: The scripted pilot a residual policy flew its corrections on (settings), or None.
+        #: The settings of the layer (residual or tactics) the policy flew on its base pilot,
+        #: or None.
         self.residual = residual
         #: Whether the residual policy's correction was held at 0 (``--base-only``).
         self.base_only = base_only
@@ -226,7 +227,7 @@ class F16Report:
         return {**self.report.to_dict(), "starts": list(self.starts), "seed": self.seed,
                 "wall_s": self.wall_s, "recordings": self.recordings,
                 "protection": self.protection, "residual": self.residual,
-                "base_only": self.base_only}
+                "layer": self.layer, "base_only": self.base_only}
 
 
 def _safe_name(name: str) -> str:

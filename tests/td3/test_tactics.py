@@ -162,3 +162,20 @@ def test_the_train_command_accepts_every_table_the_f16_trainer_reads():
     from flightcombat.f16_td3 import TOP_LEVEL_KEYS
 
     assert TRAINERS["f16_td3"][1] == TOP_LEVEL_KEYS
+
+
+def test_eval_and_the_demo_say_the_policy_chooses_the_base_tactics(tmp_path, capsys):
+    import json
+
+    from flightcombat.cli import main
+    from flightcombat.commands.demo import _described
+
+    path = constant_tactics_policy(tmp_path / "t.pt", [0.3, -0.2, 0.1, 0.0])
+    out = tmp_path / "eval.json"
+    assert main(["eval", "--policy", str(path), "--opponents", "straight", "--episodes", "1",
+                 "--jobs", "1", "--env-kwargs", '{"max_duration_s": 4.0}',
+                 "--json", str(out)]) == 0
+    assert "the policy flew tactics (held 5 steps) for the 'ace' pilot" in capsys.readouterr().out
+    saved = json.loads(out.read_text())
+    assert saved["residual"] == TACTICS.to_dict() and "tactics" in saved["layer"]
+    assert _described("t.pt", PolicyOpponent(path)) == "t.pt (choosing the ace pilot's tactics)"
