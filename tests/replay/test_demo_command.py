@@ -9,7 +9,8 @@ from flightcombat.commands import demo
 
 
 def test_the_shipped_agent_flies_the_shipped_clone_and_the_replay_reads_back(tmp_path, capsys):
-    assert demo.DEMO_BLUE.endswith("td3_f16_tactics.pt") and demo.DEMO_RED.endswith("bc_opponent.pt")
+    assert demo.DEMO_BLUE.endswith("td3_f16_tactics.pt")
+    assert demo.DEMO_RED.endswith("bc_opponent.pt")
     rc = main(["demo", "--duration", "8", "--out", str(tmp_path), "--quiet"])
     assert rc == 0
     out = capsys.readouterr().out
