@@ -14,8 +14,10 @@ that (``True``: protect a policy that was not trained with it, ``False``: fly it
 A residual policy (metadata ``residual``, see :mod:`flightcombat.residual`) flies its
 corrections on top of the scripted base pilot it was trained on, seeing the base's action
 appended to its observation; the protection then filters the sum, as in training.
-``base_only=True`` holds its correction at 0: the base pilot flies alone through the same
-wrappers, the baseline a residual policy is measured against.
+A tactics policy (metadata ``tactics``) chooses its base pursuit pilot's tactic offsets,
+seeing the base's pursuit mode, each choice held for the layer's ``hold_steps`` as in
+training. ``base_only=True`` holds the correction or tactic at 0: the base pilot flies alone
+through the same wrappers, the baseline such a policy is measured against.
 """
 
 from __future__ import annotations
