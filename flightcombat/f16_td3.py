@@ -65,14 +65,7 @@ from flightcombat.config import ConfigError, check_top_level_keys, config_table,
 from flightcombat.curriculum import CurriculumConfig, OpponentCurriculum, OpponentPool
 from flightcombat.jsbsim_env.engagement import DogfightConfig
 from flightcombat.jsbsim_env.observations import get_preset
-from flightcombat.residual import METADATA_KEY as RESIDUAL_KEY
-from flightcombat.residual import (
-    TACTICS_KEY,
-    ResidualConfig,
-    ResidualPilot,
-    TacticalPilot,
-    TacticsConfig,
-)
+from flightcombat.residual import ResidualConfig, TacticsConfig, make_layer
 
 ENV_ID = "flightcombat/F16Dogfight-v0"
 #: Top-level keys of an ``f16_td3`` config besides ``trainer``.
@@ -135,8 +128,7 @@ def policy_metadata(config: DogfightConfig,
     if protection is not None:
         meta[METADATA_KEY] = protection.to_dict()
     if residual is not None:
-        meta[TACTICS_KEY if isinstance(residual, TacticsConfig) else RESIDUAL_KEY] = \
-            residual.to_dict()
+        meta[residual.key] = residual.to_dict()
     return meta
 
 
@@ -221,13 +213,11 @@ class ResidualActions(gym.Wrapper):
 
     def __init__(self, env: gym.Env, residual: ResidualConfig | TacticsConfig) -> None:
         super().__init__(env)
-        cls = TacticalPilot if isinstance(residual, TacticsConfig) else ResidualPilot
-        self.pilot = cls(residual, env.unwrapped.config)
+        self.pilot = make_layer(residual, env.unwrapped.config)
         inner = env.observation_space
         n = len(self.pilot.extra_fields)
-        low = -1.0 if cls is ResidualPilot else 0.0
         self.observation_space = gym.spaces.Box(
-            np.concatenate([inner.low, np.full(n, low)]).astype(np.float32),
+            np.concatenate([inner.low, np.full(n, self.pilot.extra_low)]).astype(np.float32),
             np.concatenate([inner.high, np.ones(n)]).astype(np.float32),
             dtype=np.float32,
         )
@@ -303,8 +293,7 @@ class F16Setup:
         if self.protection is not None:
             extra["protection"] = self.protection.to_dict()
         if self.residual is not None:
-            key = "tactics" if isinstance(self.residual, TacticsConfig) else "residual"
-            extra[key] = self.residual.to_dict()
+            extra[self.residual.key] = self.residual.to_dict()
         return extra
 
 
@@ -334,10 +323,9 @@ def setup_from_doc(
                   if "tactics" in doc else None),
     )
     if setup.residual is not None:
-        table = "tactics" if isinstance(setup.residual, TacticsConfig) else "residual"
+        table = setup.residual.key
         # The base must exist before anything trains (names the bad key at once).
-        (TacticalPilot if table == "tactics" else ResidualPilot)(
-            setup.residual, setup.env_config, f"[{table}]")
+        make_layer(setup.residual, setup.env_config)
         if setup.demos.path:
             raise ConfigError(
                 f"[demos] cannot seed a [{table}] run: demonstrations record whole stick"

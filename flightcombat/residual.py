@@ -57,7 +57,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -88,6 +88,9 @@ class ResidualConfig:
     ``base``: a scripted pilot's name from ``flightcombat.envs.OPPONENTS`` (``ace``,
     ``autopilot``, ...); ``scale``: the largest correction per axis, in action units.
     """
+
+    #: The config table and policy-file metadata key of this layer.
+    key: ClassVar[str] = METADATA_KEY
 
     base: str = "ace"
     scale: float = 0.5
@@ -131,13 +134,16 @@ class ResidualPilot:
     The protocol both layers share: ``action_dim`` (the learner's action), ``extra_fields``
     (appended to its observation), ``hold_steps`` (env steps a decision is held),
     :meth:`reset`, :meth:`observe` (each env step, before :meth:`combine`),
-    :meth:`with_extra`, :meth:`combine` (the seat's action), :meth:`describe`, and ``kind``
-    (its metadata key).
+    :meth:`with_extra`, :meth:`combine` (the seat's action), :meth:`describe`, ``kind``
+    (its metadata key) and ``extra_low`` (the extra fields' lowest value). :func:`make_layer`
+    builds the one a config asks for.
     """
 
     kind = "residual"
     action_dim = ACTION_DIM
     extra_fields = BASE_ACTION_FIELDS
+    #: The lowest value of an extra field (a stick position).
+    extra_low = -1.0
     hold_steps = 1
 
     def __init__(self, settings: ResidualConfig, config: DogfightConfig | None = None,
@@ -182,6 +188,9 @@ class TacticsConfig:
     others are the knobs' full scale (module table).
     """
 
+    #: The config table and policy-file metadata key of this layer.
+    key: ClassVar[str] = TACTICS_KEY
+
     base: str = "ace"
     hold_steps: int = 10
     lead_bias_s: float = 3.0
@@ -217,6 +226,8 @@ class TacticalPilot:
     kind = "tactics"
     action_dim = len(TACTIC_FIELDS)
     extra_fields = MODE_FIELDS
+    #: The lowest value of an extra field (a one-hot mode).
+    extra_low = 0.0
 
     def __init__(self, settings: TacticsConfig, config: DogfightConfig | None = None,
                  where: str = "[tactics]") -> None:
@@ -284,11 +295,20 @@ class TacticalPilot:
                 f" {self.settings.base!r} pilot (a tactics policy)")
 
 
+def make_layer(settings: ResidualConfig | TacticsConfig, config: DogfightConfig | None = None,
+               where: str | None = None) -> ResidualPilot | TacticalPilot:
+    """The layer a config asks for: a :class:`TacticalPilot` for a :class:`TacticsConfig`,
+    else a :class:`ResidualPilot`; errors name ``where`` (default: the config's table)."""
+    cls = TacticalPilot if isinstance(settings, TacticsConfig) else ResidualPilot
+    return cls(settings, config, where or f"[{settings.key}]")
+
+
 def residual_from_metadata(metadata: Mapping[str, Any], config: DogfightConfig | None,
                            where: str) -> ResidualPilot | TacticalPilot | None:
     """The layer (:class:`ResidualPilot` or :class:`TacticalPilot`) a policy file's metadata
     asks for, or None."""
-    found = [k for k in (METADATA_KEY, TACTICS_KEY) if metadata.get(k) is not None]
+    layers = {c.key: c for c in (ResidualConfig, TacticsConfig)}
+    found = [k for k in layers if metadata.get(k) is not None]
     if not found:
         return None
     if len(found) > 1:
@@ -299,6 +319,4 @@ def residual_from_metadata(metadata: Mapping[str, Any], config: DogfightConfig |
     if not isinstance(settings, Mapping):
         raise ValueError(f"{where}: metadata {key!r} must be a table, got {settings!r}")
     at = f"{where}: metadata {key}"
-    if key == TACTICS_KEY:
-        return TacticalPilot(TacticsConfig.from_dict(settings, at), config, at)
-    return ResidualPilot(ResidualConfig.from_dict(settings, at), config, at)
+    return make_layer(layers[key].from_dict(settings, at), config, at)

@@ -260,7 +260,7 @@ class ClimbPilot(AutopilotPilot):
 @dataclass(frozen=True, slots=True)
 class TacticBias:
     """Offsets a higher level (a learned tactic policy, :mod:`flightcombat.residual`) puts on
-    the pursuit expert's tactics; all zero (or ``max_pull_g`` None) is the expert itself.
+    the pursuit expert's tactics; all zero (``pull_fraction`` 1) is the expert itself.
 
     ``lead_bias_s`` is added to the lead time of lead pursuit and subtracted from the lag time
     of lag pursuit (positive: cut the corner more); ``climb_rad`` tilts the aim of lead, lag
@@ -376,17 +376,14 @@ class PursuitExpert(AutopilotPilot):
         tas_per_mach = s.airspeed_mps / max(s.mach, 1e-3)
         max_speed = min(p.max_cas_mps * tas_per_cas, p.max_mach * tas_per_mach)
         turning = g.gun_angle_rad > p.turning_angle_deg * DEG_TO_RAD and mode != "gun"
+        # A tactic's offset (0.0 without one: adding it leaves every speed's bits as they are).
         bias = 0.0 if self.bias is None else self.bias.speed_bias_mps
         if turning or mode == "merge":
             # Corner speed: a head-on closure is no overtake to brake off.
-            speed = p.corner_cas_mps * tas_per_cas
-            return min(speed + bias if bias else speed, max_speed)
+            return min(p.corner_cas_mps * tas_per_cas + bias, max_speed)
         want = closure_schedule_mps(g.range_m - p.desired_range_m, p)
-        speed = s.airspeed_mps + (want - g.closure_mps)
-        if bias:
-            speed += bias
+        speed = s.airspeed_mps + (want - g.closure_mps) + bias
         return min(max(speed, p.min_fight_speed_mps), max_speed)
-
 
     def fly(self, view: SeatView) -> np.ndarray:
         s = view.own
