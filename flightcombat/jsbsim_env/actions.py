@@ -28,12 +28,26 @@ ACTION_DIM = len(ACTION_FIELDS)
 SPEEDBRAKE_OPEN_ABOVE = 0.0
 
 
+def _clip_unit(x: float) -> float:
+    return -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
+
+
 def validate_action(action: object, who: str = "action") -> tuple[float, ...]:
     """Return ``action`` as a tuple of 5 floats clipped to [-1, 1], or raise ``ValueError``.
 
     Pure Python on purpose: for 5 numbers it is ~5x cheaper than numpy, and it runs twice
     per env step.
     """
+    if type(action) is np.ndarray and action.dtype.kind == "f" and action.shape == (ACTION_DIM,):
+        # The common case (a finite float vector of the right shape), unrolled: 0.6 us
+        # instead of 1.4. Anything else, or a sum that is not finite, takes the checks below.
+        t, b, e, r, a = action.tolist()
+        if math.isfinite(t + b + e + r + a):
+            return (-1.0 if t < -1.0 else (1.0 if t > 1.0 else t),  # inline: calls cost 0.1 us
+                    -1.0 if b < -1.0 else (1.0 if b > 1.0 else b),
+                    -1.0 if e < -1.0 else (1.0 if e > 1.0 else e),
+                    -1.0 if r < -1.0 else (1.0 if r > 1.0 else r),
+                    -1.0 if a < -1.0 else (1.0 if a > 1.0 else a))
     if isinstance(action, np.ndarray) and action.dtype.kind == "f":
         if action.shape != (ACTION_DIM,):
             raise ValueError(
@@ -55,7 +69,7 @@ def validate_action(action: object, who: str = "action") -> tuple[float, ...]:
             raise ValueError(
                 f"{who}[{i}] ({ACTION_FIELDS[i]}) is {x}: actions must be finite numbers in [-1, 1]"
             )
-    return tuple(-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in values)
+    return tuple(_clip_unit(x) for x in values)
 
 
 def action_to_controls(a: tuple[float, ...]) -> tuple[float, float, float, float, float]:

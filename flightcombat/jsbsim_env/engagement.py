@@ -33,6 +33,8 @@ from flightcombat.jsbsim_env.units import DEG_TO_RAD
 SEATS: tuple[str, str] = ("blue", "red")
 #: Reasons that mean an aircraft failed on its own (as opposed to being shot down).
 FAILURE_REASONS = frozenset({"crash", "altitude_floor", "over_g", "stall", "out_of_arena"})
+#: Every seat's outcome of a step after which the fight goes on (shared: it is frozen).
+_FIGHT_GOES_ON = SeatOutcome()
 
 
 @dataclass(frozen=True)
@@ -301,6 +303,8 @@ class Engagement:
 
     def seat_outcome(self, seat: int) -> SeatOutcome:
         out = self.outcome
+        if not (out.terminated or out.truncated):
+            return _FIGHT_GOES_ON
         me, other = SEATS[seat], SEATS[1 - seat]
         mine, theirs = out.seat_reasons.get(me), out.seat_reasons.get(other)
         return SeatOutcome(
@@ -313,7 +317,10 @@ class Engagement:
 
     def _compute_reward(self, seat: int) -> float:
         view, outcome = self.views[seat], self.seat_outcome(seat)
-        return float(sum(t(view, outcome) for t in self.reward_terms[seat]))
+        total = 0.0
+        for term in self.reward_terms[seat]:
+            total += term(view, outcome)
+        return float(total)
 
     def reward(self, seat: int) -> float:
         """The reward of ``seat`` for the last step (0 before the first); idempotent."""

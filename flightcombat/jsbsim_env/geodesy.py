@@ -91,6 +91,33 @@ class EnuFrame:
         z = oz + r02 * east_m + r12 * north_m + r22 * up_m
         return ecef_to_geodetic(x, y, z)
 
+    def position_velocity_to_enu(
+        self, lat_rad: float, lon_rad: float, alt_m: float,
+        v_north: float, v_east: float, v_down: float,
+    ) -> tuple[float, float, float, float, float, float]:
+        """:meth:`geodetic_to_enu` and :meth:`ned_velocity_to_enu` of one point at once, bit
+        for bit: the simulator reads both every step, and they share their trigonometry."""
+        sl, cl = math.sin(lat_rad), math.cos(lat_rad)
+        so, co = math.sin(lon_rad), math.cos(lon_rad)
+        n = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * sl * sl)
+        ox, oy, oz = self._origin_ecef
+        dx = (n + alt_m) * cl * co - ox
+        dy = (n + alt_m) * cl * so - oy
+        dz = (n * (1.0 - WGS84_E2) + alt_m) * sl - oz
+        e, nn, u = v_east, v_north, -v_down
+        x = -so * e + (-sl * co) * nn + (cl * co) * u
+        y = co * e + (-sl * so) * nn + (cl * so) * u
+        z = 0.0 * e + cl * nn + sl * u
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rot
+        return (
+            r00 * dx + r01 * dy + r02 * dz,
+            r10 * dx + r11 * dy + r12 * dz,
+            r20 * dx + r21 * dy + r22 * dz,
+            r00 * x + r01 * y + r02 * z,
+            r10 * x + r11 * y + r12 * z,
+            r20 * x + r21 * y + r22 * z,
+        )
+
     def ned_velocity_to_enu(
         self, lat_rad: float, lon_rad: float, v_north: float, v_east: float, v_down: float
     ) -> tuple[float, float, float]:

@@ -312,24 +312,25 @@ class ObservationBuilder:
         self.fields = get_preset(preset)
         self.names = tuple(f.name for f in self.fields)
         self._getters = tuple(f.get for f in self.fields)
-        self._lows_arr = np.array([f.low for f in self.fields])
-        self._highs_arr = np.array([f.high for f in self.fields])
-        self._inv_scales = np.array([1.0 / f.scale for f in self.fields])
+        # (getter, low, high, 1 / scale) per field, as Python floats: for ~25 numbers a
+        # Python loop and one array beats numpy's ufuncs on a small array, and the call
+        # runs twice per env step (the env step's Python time also slows JSBSim's own).
+        self._plan = tuple((f.get, float(f.low), float(f.high), 1.0 / f.scale)
+                           for f in self.fields)
         low = np.array([f.low / f.scale for f in self.fields], dtype=np.float32)
         high = np.array([f.high / f.scale for f in self.fields], dtype=np.float32)
         self.space = spaces.Box(low=low, high=high, dtype=np.float32)
 
     def __call__(self, view: SeatView) -> np.ndarray:
-        raw = np.array([g(view) for g in self._getters])
-        # ufuncs straight, not np.clip's Python wrapper: this runs twice per env step.
-        np.maximum(raw, self._lows_arr, out=raw)
-        np.minimum(raw, self._highs_arr, out=raw)
-        np.multiply(raw, self._inv_scales, out=raw)
-        if not math.isfinite(raw.sum()):
-            # The simulator flags a non-finite state and the engagement ends on it, but the
-            # observation must stay inside its Box regardless.
-            raw = np.nan_to_num(raw, nan=0.0, posinf=0.0, neginf=0.0)
-        return raw.astype(np.float32)
+        out = []
+        for get, low, high, inv_scale in self._plan:
+            x = get(view)
+            if x != x:
+                # NaN: the simulator flags a non-finite state and the engagement ends on it,
+                # but the observation must stay inside its Box regardless (infinities clip).
+                x = 0.0
+            out.append((low if x < low else (high if x > high else x)) * inv_scale)
+        return np.array(out, dtype=np.float32)
 
 
 def describe_preset(name: str) -> str:

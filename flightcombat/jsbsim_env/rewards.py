@@ -27,7 +27,7 @@ from flightcombat.jsbsim_env.seat import SeatView
 from flightcombat.jsbsim_env.units import DEG_TO_RAD
 
 
-@dataclass(slots=True)
+@dataclass(frozen=True, slots=True)
 class SeatOutcome:
     """How the step ended for one seat (all False while the fight goes on)."""
 

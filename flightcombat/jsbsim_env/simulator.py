@@ -534,13 +534,12 @@ class Simulator:
             q,
             r,
             t,
-        ) = (g() for g in self._state_getters)
+        ) = [g() for g in self._state_getters]
         s = self.state
         alt_m = h_ft * FT_TO_M
-        s.east_m, s.north_m, s.up_m = self.frame.geodetic_to_enu(lat, lon, alt_m)
-        s.v_east_mps, s.v_north_mps, s.v_up_mps = self.frame.ned_velocity_to_enu(
-            lat, lon, vn * FT_TO_M, ve * FT_TO_M, vd * FT_TO_M
-        )
+        (s.east_m, s.north_m, s.up_m, s.v_east_mps, s.v_north_mps, s.v_up_mps
+         ) = self.frame.position_velocity_to_enu(lat, lon, alt_m,
+                                                 vn * FT_TO_M, ve * FT_TO_M, vd * FT_TO_M)
         s.roll_rad, s.pitch_rad, s.yaw_rad = phi, theta, psi
         s.altitude_m = alt_m
         s.altitude_agl_m = agl_ft * FT_TO_M

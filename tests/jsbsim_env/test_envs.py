@@ -13,7 +13,7 @@ from flightcombat.config import ConfigError
 from flightcombat.envs import make_f16_dogfight, make_opponent
 from flightcombat.jsbsim_env.dogfight import F16DogfightEnv
 from flightcombat.jsbsim_env.engagement import DogfightConfig
-from flightcombat.jsbsim_env.observations import PRESETS, describe_preset
+from flightcombat.jsbsim_env.observations import PRESETS, ObservationBuilder, describe_preset
 from flightcombat.jsbsim_env.opponents import LevelTurnOpponent, StraightOpponent
 from flightcombat.jsbsim_env.parallel import F16DogfightParallelEnv
 
@@ -87,6 +87,27 @@ def test_observations_stay_in_their_box(preset):
     for obs in _rollout(env, 1, 300):
         assert env.observation_space.contains(obs)
     assert f"| 0 | {PRESETS[preset][0].name} |" in describe_preset(preset)
+
+
+def test_a_non_finite_state_gives_an_observation_inside_the_box():
+    """NaN reads 0 and an infinity its bound: the engagement ends on such a state, but the
+    observation handed out with it must still be one the policy's Box allows."""
+    import copy
+
+    env = F16DogfightEnv()
+    env.reset(seed=3)
+    env.step(np.zeros(5, dtype=np.float32))
+    view = copy.copy(env.engagement.views[0])
+    view.own = copy.copy(view.own)
+    view.own.airspeed_mps, view.own.altitude_m = float("nan"), float("inf")
+    view.own.load_factor_g = float("-inf")
+    builder = ObservationBuilder("egocentric")
+    obs = builder(view)
+    names = builder.names
+    assert env.observation_space.contains(obs)
+    assert obs[names.index("airspeed")] == 0.0
+    assert obs[names.index("altitude")] == env.observation_space.high[names.index("altitude")]
+    assert obs[names.index("load_factor")] == env.observation_space.low[names.index("load_factor")]
 
 
 def _actions(kind: str, scale: float, seed: int, n: int) -> np.ndarray:

@@ -61,3 +61,12 @@ def test_velocity_rotation_is_identity_at_the_origin_and_small_far_away():
     # 20 km north the local north tilts down by 20 km / R ~ 3.1 mrad in the origin frame.
     assert n == pytest.approx(300.0, abs=1e-2)
     assert u == pytest.approx(-300.0 * 20_000 / 6.37e6, rel=0.02)
+
+
+@given(st.floats(-20_000, 20_000), st.floats(-20_000, 20_000), st.floats(0, 15_000),
+       st.floats(-600, 600), st.floats(-600, 600), st.floats(-600, 600))
+def test_position_and_velocity_at_once_equal_the_two_conversions_bit_for_bit(e, n, u, vn, ve, vd):
+    f = EnuFrame(math.radians(37.0), math.radians(-116.0))
+    lat, lon, alt = f.enu_to_geodetic(e, n, u)
+    both = f.position_velocity_to_enu(lat, lon, alt, vn, ve, vd)
+    assert both == f.geodetic_to_enu(lat, lon, alt) + f.ned_velocity_to_enu(lat, lon, vn, ve, vd)
