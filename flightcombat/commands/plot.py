@@ -30,6 +30,7 @@ def plot_run(run_dir: Path, out: Path | None = None) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
 
     from flightcombat.td3.run_log import read_progress
 
@@ -54,12 +55,24 @@ def plot_run(run_dir: Path, out: Path | None = None) -> Path:
         ax.grid(alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("environment steps")
+    # Thousands as "k" and at most 6 ticks: raw labels of 6 digits ran into each other.
+    axes[1][0].xaxis.set_major_locator(MaxNLocator(6))
+    axes[1][0].xaxis.set_major_formatter(FuncFormatter(_steps_label))
     fig.suptitle(f"TD3 training: {run_dir.name}")
     fig.tight_layout()
     out = out or run_dir / FIGURE_NAME
     fig.savefig(out, dpi=FIGURE_DPI)
     plt.close(fig)
     return out
+
+
+def _steps_label(x: float, _pos: object = None) -> str:
+    """A step count for an axis: 950, 25k, 1.5M."""
+    if abs(x) >= 1e6:
+        return f"{x / 1e6:g}M"
+    if abs(x) >= 1e3:
+        return f"{x / 1e3:g}k"
+    return f"{x:g}"
 
 
 def run(args: argparse.Namespace) -> int:

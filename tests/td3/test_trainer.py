@@ -183,6 +183,14 @@ def test_cli_train_resume_and_plot(tmp_path, capsys):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
 
 
+@pytest.mark.parametrize(("steps", "label"), [
+    (0, "0"), (950, "950"), (25_000, "25k"), (125_000, "125k"), (1_500_000, "1.5M")])
+def test_plot_labels_steps_in_thousands_and_millions(steps, label):
+    from flightcombat.commands.plot import _steps_label
+
+    assert _steps_label(steps) == label
+
+
 @pytest.mark.parametrize(
     ("text", "message"),
     [
