@@ -201,6 +201,10 @@ class GuidanceConfig:
     #: at most ``fine_bank_deg`` from the feedforward's (target's turn + gravity).
     fine_tracking_deg: float = 6.0
     fine_bank_deg: float = 30.0
+    #: Above 0, fine tracking holds the present lift plane instead: it rolls at most this
+    #: far (deg) towards the demand and pulls or pushes the demand's share along the plane
+    #: (see ``Steering.point``). The expert keeps 0: the ``ace`` flies 20.
+    fine_plane_bank_deg: float = 0.0
     #: The pointing integrators run only this close to the aim (deg): an integrator zone.
     integrate_within_deg: float = 4.0
     #: Fraction of the aim direction's rotation rate fed forward (1 = full lead).
@@ -236,6 +240,7 @@ class GuidanceConfig:
                     low_open=True)
         check_range(f"{w}.fine_tracking_deg", self.fine_tracking_deg, 0.0, 90.0)
         check_range(f"{w}.fine_bank_deg", self.fine_bank_deg, 0.0, 90.0)
+        check_range(f"{w}.fine_plane_bank_deg", self.fine_plane_bank_deg, 0.0, 90.0)
         check_range(f"{w}.integrate_within_deg", self.integrate_within_deg, 0.0, 180.0)
         check_range(f"{w}.rate_feedforward", self.rate_feedforward, 0.0, 2.0)
         check_range(f"{w}.roll_pull_exponent", self.roll_pull_exponent, 0.0, 8.0)

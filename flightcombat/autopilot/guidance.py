@@ -30,9 +30,12 @@ Near the boresight while tracking (*fine tracking*), the lift vector may tilt at
 ``fine_bank_deg`` from where the feedforward alone puts it: a degree of error must tilt the
 wings a little, not swing them through 180 deg. A lift demand weaker than
 ``min_lift_for_roll_g`` scales the bank error down, so a small correction below the nose is
-flown by unloading (gravity does it) instead of rolling inverted. Negative g is never asked
-for: a push mode was tried and dropped (the g loop overshoots pushes, -1 g gave -2.1 g at
-8 km, and the flip between pushing and rolling chattered at gun ranges).
+flown by unloading (gravity does it) instead of rolling inverted. Negative g is not asked
+for there: a push mode was tried and dropped (the g loop overshoots pushes, -1 g gave -2.1 g
+at 8 km, and the flip between pushing and rolling chattered at gun ranges). With
+``fine_plane_bank_deg`` set (the ``ace``), fine tracking instead holds the present lift plane,
+rolls at most that far and pulls or pushes along it: head-on passes, where the lift the
+target's motion asks for is weak, kept the nose on that way.
 
 Protections (:class:`Protections`), applied after any guidance:
 
@@ -268,6 +271,8 @@ class Steering:
         _, uy, uz = enu_to_body(state, 0.0, 0.0, 1.0)
         ly, lz = speed * wz + G * uy, -speed * wy + G * uz
         if track and angle_off < c.fine_tracking_deg * DEG_TO_RAD:
+            if c.fine_plane_bank_deg > 0.0:
+                return self._fine_in_plane(ly, lz, angle_off)
             return self._fine(ly, lz, speed * iz + G * uy, -speed * iy + G * uz, angle_off)
         return self._from_body_lift(ly, lz, angle_off)
 
@@ -288,6 +293,23 @@ class Steering:
         # The pull is the demand's share along the chosen lift direction (never a push).
         n = max(0.0, (ly * math.sin(roll) - lz * math.cos(roll)) / G)
         return SteeringCommand(roll, n, angle_off)
+
+    def _fine_in_plane(self, ly: float, lz: float, angle_off: float) -> SteeringCommand:
+        """Fine tracking in the present lift plane (``fine_plane_bank_deg`` > 0): roll at most
+        that far towards the demand, and pull (or push: the inner loops clip it) the demand's
+        share along the wings' normal. Why: in a head-on pass the lift the target's motion
+        asks for is weak and its direction swings, and :meth:`_fine` rolled towards it
+        unloaded (measured: 90 deg of bank error at 1.2 g with the target 4 deg off at
+        1,300 m, then 16 deg off at 430 m with no round fired); pitching in the plane keeps
+        the nose on. Measured against the expert and the clone, 280 fights each on seed
+        blocks no evaluation uses: the ace won 220 and 198 with it, 208 and 192 without."""
+        limit = self.config.fine_plane_bank_deg * DEG_TO_RAD
+        # Pulling (demand above the canopy) a roll to the right moves the nose right; pushing,
+        # the same roll moves it left.
+        roll = math.atan2(ly, max(abs(lz), G))
+        if lz > 0.0:
+            roll = -roll
+        return SteeringCommand(min(max(roll, -limit), limit), -lz / G, angle_off)
 
     def _from_body_lift(self, ly: float, lz: float, angle_off: float) -> SteeringCommand:
         c = self.config

@@ -453,11 +453,14 @@ class AcePilot(PursuitExpert):
     LATERAL_POINTING_GAIN_PER_S = 1.2
     PITCH_POINTING_GAIN_PER_S = 2.0
     TRACKING_AILERON_LIMIT = 1.0
+    #: Fine tracking in the present lift plane (``GuidanceConfig.fine_plane_bank_deg``).
+    FINE_PLANE_BANK_DEG = 20.0
 
     def configure(self, config: AutopilotConfig) -> AutopilotConfig:
         g = config.guidance
         guidance = dataclasses.replace(
             g, pitch_pointing_gain_per_s=self.PITCH_POINTING_GAIN_PER_S,
+            fine_plane_bank_deg=self.FINE_PLANE_BANK_DEG,
             pointing=dataclasses.replace(g.pointing, kp=self.LATERAL_POINTING_GAIN_PER_S))
         pursuit = dataclasses.replace(config.pursuit,
                                       tracking_aileron_limit=self.TRACKING_AILERON_LIMIT)

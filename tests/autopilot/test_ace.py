@@ -20,11 +20,13 @@ def test_ace_changes_the_tracking_gains_only():
     assert ace.pursuit.tracking_aileron_limit == AcePilot.TRACKING_AILERON_LIMIT
     assert ace.guidance.pitch_pointing_gain_per_s == AcePilot.PITCH_POINTING_GAIN_PER_S
     assert ace.guidance.pointing.kp == AcePilot.LATERAL_POINTING_GAIN_PER_S
+    assert ace.guidance.fine_plane_bank_deg == AcePilot.FINE_PLANE_BANK_DEG > 0.0
     # Everything else is the expert's: the same tactics, limits and protections.
     assert dataclasses.replace(
         ace.pursuit, tracking_aileron_limit=base.pursuit.tracking_aileron_limit) == base.pursuit
     assert dataclasses.replace(
         ace.guidance, pitch_pointing_gain_per_s=base.guidance.pitch_pointing_gain_per_s,
+        fine_plane_bank_deg=base.guidance.fine_plane_bank_deg,
         pointing=base.guidance.pointing) == base.guidance
     assert ace.inner == base.inner and ace.outer == base.outer
     assert isinstance(make_opponent("ace"), AcePilot)

@@ -1,5 +1,6 @@
 """Guidance laws and lift-vector steering, on hand-built states (no simulator)."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -123,6 +124,30 @@ def test_fine_tracking_keeps_the_wings_near_the_feedforward_plane(steering):
     cmd = steering.point(state(), aim_at(3.0, 0.0), track=True)
     # (+1 deg: the integrator's first step tilts the feedforward plane a little.)
     assert 0.0 < math.degrees(cmd.roll_error_rad) <= GuidanceConfig().fine_bank_deg + 1.0
+
+
+def _in_plane_steering() -> Steering:
+    return Steering(dataclasses.replace(GuidanceConfig(), fine_plane_bank_deg=20.0), 0.1)
+
+
+def test_in_plane_fine_tracking_pulls_without_rolling_far():
+    # 3 deg right and 1 deg above: roll a little towards it, pull in the present plane.
+    cmd = _in_plane_steering().point(state(), aim_at(3.0, 1.0), track=True)
+    assert 0.0 < math.degrees(cmd.roll_error_rad) <= 20.0 + 1e-9
+    assert cmd.load_factor_g > 1.0
+
+
+def test_in_plane_fine_tracking_pushes_for_a_target_just_below():
+    # 2 deg below the nose: the lift-vector law unloads and waits for gravity (or rolls);
+    # the in-plane law pushes; pushing, the nose goes right by a roll to the left.
+    below = _in_plane_steering().point(state(), aim_at(0.0, -2.0), track=True)
+    assert below.load_factor_g < 0.0 and abs(below.roll_error_rad) < 1e-6
+    right = _in_plane_steering().point(state(), aim_at(2.0, -2.0), track=True)
+    assert right.load_factor_g < 1.0 and right.roll_error_rad < 0.0
+
+
+def test_in_plane_law_is_off_by_default():
+    assert GuidanceConfig().fine_plane_bank_deg == 0.0
 
 
 def test_tracking_integrates_and_resets(steering):
