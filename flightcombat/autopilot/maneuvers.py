@@ -23,8 +23,9 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 |                 | tracking, nose-on merges, braking-curve      | seat wins ~1/6, 2/3     |
 |                 | closure, break when threatened, protections  | draws                   |
 | `ace`           | the pursuit expert with sharper gun tracking | the ace against the     |
-|                 | (:class:`AcePilot`: pointing gains, the      | expert: 71 won, 9 lost, |
-|                 | whole aileron while tracking)                | 20 drawn of 100         |
+|                 | (:class:`AcePilot`: pointing gains, the      | expert: 76 won, 5 lost, |
+|                 | whole aileron and the lift plane held while  | 19 drawn of 100         |
+|                 | tracking)                                    |                         |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
 the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
@@ -435,18 +436,23 @@ class BreakTurnPilot(PursuitExpert):
 class AcePilot(PursuitExpert):
     """The pursuit expert with sharper gun tracking: the same tactics, with the lateral
     pointing gain at ``LATERAL_POINTING_GAIN_PER_S`` (the expert's: 0.5), the pitch one at
-    ``PITCH_POINTING_GAIN_PER_S`` (1.2) and the whole aileron while tracking (the expert's
-    0.35, chosen to keep the sideslip of fast rolls down, cost it most of its shots).
+    ``PITCH_POINTING_GAIN_PER_S`` (1.2), the whole aileron while tracking (the expert's
+    0.35, chosen to keep the sideslip of fast rolls down, cost it most of its shots), and
+    fine tracking in the present lift plane (``FINE_PLANE_BANK_DEG``; the expert rolls the
+    lift vector towards the demand, which in head-on passes let the nose drift off).
 
     Why a pilot of its own and not new defaults: ``autopilot`` is the opponent every policy
     of the project is measured against, and its figures must keep meaning the same thing.
     Measured against it (the 100 held-out starts of ``flightcombat eval``, 180 s): the expert
-    against itself wins 13, loses 10, draws 77; the ace wins 71 (70 by the gun), loses 9,
-    draws 20, and crashes in none. Against the shipped clone (``policy:models/
-    bc_opponent.pt``) the ace wins 65 (12 by the gun; the expert: 62, none by the gun), and
-    100 of 100 against ``straight`` and ``level_turn``. The gains were searched one at a time
-    on 20-40 engagements: the aileron limit alone took the expert from 2 to 10 kills in 40,
-    the pitch gain to 18, the lateral gain (0.8-1.6 all alike) to 27-30.
+    against itself wins 13, loses 10, draws 77; the ace wins 76 (all by the gun), loses 5,
+    draws 19, and crashes in none. Against the shipped clone (``policy:models/
+    bc_opponent.pt``) the ace wins 58 (6 by the gun; the expert: 62, none by the gun), and
+    99 and 100 of 100 against ``straight`` and ``level_turn``. The gains were searched one at
+    a time on 20-40 engagements: the aileron limit alone took the expert from 2 to 10 kills
+    in 40, the pitch gain to 18, the lateral gain (0.8-1.6 all alike) to 27-30. The in-plane
+    tracking came last (before it: 71-9-20 against the expert, 65-4-31 against the clone on
+    these starts); on 280 fights each of seed blocks no evaluation uses it won 220 of them
+    against the expert where the ace before it won 208, and 198 against the clone where 192.
     """
 
     name = "ace"
