@@ -28,10 +28,6 @@ ACTION_DIM = len(ACTION_FIELDS)
 SPEEDBRAKE_OPEN_ABOVE = 0.0
 
 
-def _clip_unit(x: float) -> float:
-    return -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
-
-
 def validate_action(action: object, who: str = "action") -> tuple[float, ...]:
     """Return ``action`` as a tuple of 5 floats clipped to [-1, 1], or raise ``ValueError``.
 
@@ -69,7 +65,7 @@ def validate_action(action: object, who: str = "action") -> tuple[float, ...]:
             raise ValueError(
                 f"{who}[{i}] ({ACTION_FIELDS[i]}) is {x}: actions must be finite numbers in [-1, 1]"
             )
-    return tuple(_clip_unit(x) for x in values)
+    return tuple(-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in values)
 
 
 def action_to_controls(a: tuple[float, ...]) -> tuple[float, float, float, float, float]:

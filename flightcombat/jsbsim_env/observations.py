@@ -311,7 +311,6 @@ class ObservationBuilder:
         self.preset = preset
         self.fields = get_preset(preset)
         self.names = tuple(f.name for f in self.fields)
-        self._getters = tuple(f.get for f in self.fields)
         # (getter, low, high, 1 / scale) per field, as Python floats: for ~25 numbers a
         # Python loop and one array beats numpy's ufuncs on a small array, and the call
         # runs twice per env step (the env step's Python time also slows JSBSim's own).
