@@ -304,15 +304,23 @@ class PursuitExpert(AutopilotPilot):
     """
 
     name = "autopilot"
+    #: The mode an episode begins in (a tactic layer reads it before the first act).
+    start_mode = "pursuit"
 
     def __init__(self, config: AutopilotConfig | None = None, dt_s: float | None = None) -> None:
         super().__init__(config, dt_s)
-        self.mode = "pursuit"
+        self.mode = self.start_mode
         #: Set by a tactic layer before each :meth:`act`; None flies the expert unchanged.
         self.bias: TacticBias | None = None
 
+    def reset(self, seed: int | None = None) -> None:
+        # The mode is part of the tactics layer's first observation, read before the first
+        # act: the last episode's must not leak into it.
+        super().reset(seed)
+        self.mode = self.start_mode
+
     def start(self, view: SeatView) -> None:
-        self.mode = "pursuit"
+        self.mode = self.start_mode
 
     def _lag(self, g, p) -> bool:
         """Lag-pursuit geometry, with hysteresis (``mode_hysteresis_deg``) on the aspect
@@ -412,13 +420,13 @@ class BreakTurnPilot(PursuitExpert):
     attacker once the threat has passed, and shoots if it gets the chance)."""
 
     name = "break_turn"
+    start_mode = "cruise"
 
     def start(self, view: SeatView) -> None:
         super().start(view)
         s = view.own
         self.heading_rad, self.altitude_m, self.speed_mps = s.yaw_rad, s.altitude_m, s.airspeed_mps
         self.engaged = False
-        self.mode = "cruise"
 
     def fly(self, view: SeatView) -> np.ndarray:
         if not self.engaged and self.threatened(view):

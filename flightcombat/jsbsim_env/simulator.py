@@ -282,6 +282,16 @@ _IC_PROPERTIES = (
     "ic/r-rad_sec",
 )
 
+#: The atmosphere's wind, zeroed after each reset's run_ic (see Simulator.reset).
+_WIND_PROPERTIES = (
+    "atmosphere/wind-north-fps",
+    "atmosphere/wind-east-fps",
+    "atmosphere/wind-down-fps",
+)
+#: Unintegrated passes after the wind is zeroed: alpha, then the FCS and the forces, then
+#: the load factor take one pass each to reach values free of the old wind (measured).
+_SETTLE_PASSES = 3
+
 #: Written before every reset's initial conditions, so that they never depend on the last ones.
 _CANONICAL_IC = (
     ("ic/vw-mag-fps", 0.0),
@@ -395,6 +405,7 @@ class Simulator:
             name: node(name).set_double_value
             for name in {n for n, _ in _CANONICAL_IC} | set(_IC_PROPERTIES)
         }
+        self._wind_setters = tuple(node(p).set_double_value for p in _WIND_PROPERTIES)
         self._speedbrake_pos = node("fcs/speedbrake-pos-norm").get_double_value
         self._throttle_pos = node("fcs/throttle-pos-norm").get_double_value
         self._run = fdm.run
@@ -460,8 +471,8 @@ class Simulator:
         # down and the controls zeroed, which the integrators carry into the first steps
         # (run_ic after the configuration recomputes them); and some FCS states survive a
         # single reset. One plain reset left fresh and used executives millimetres apart
-        # after 20 s; this sequence leaves them bit-identical in position after 20 s (a
-        # 1e-14 rad residue in roll remains, from FCS states JSBSim does not reset).
+        # after 20 s; this sequence left them bit-identical in position after 20 s but for a
+        # 1e-14 rad residue in roll, which the wind below was (now: bit for bit, tested).
         set_ic = self._ic_setters
         for _ in range(2):  # see above: an extra reset makes the next one history-free
             for name, value in _CANONICAL_IC:
@@ -475,6 +486,20 @@ class Simulator:
         self._pitch_trim_setter(pitch_trim)
         self.set_controls(throttle, 0.0, 0.0, 0.0, 0.0)
         fdm.run_ic()
+        # The initial-condition object keeps the wind as the difference of two velocities
+        # it re-derives at every write, so a round-off wind (~1e-13 ft/s, mostly down)
+        # survives every reset and depends on the flights before; run_ic hands it to the
+        # atmosphere. It moved alpha and the load factor in their last bits, and the closed
+        # loops of a fight turned that into other outcomes (measured: the same seed won or
+        # drew depending on the fight flown before it). Zero the wind where the model reads
+        # it, then let the derived values settle without integrating: each pass carries it
+        # one stage on (alpha, the FCS, the forces, the load factor).
+        for set_wind in self._wind_setters:
+            set_wind(0.0)
+        fdm.suspend_integration()
+        for _ in range(_SETTLE_PASSES):
+            fdm.run()
+        fdm.resume_integration()
         return self.read_state()
 
     def _gear_up(self) -> None:

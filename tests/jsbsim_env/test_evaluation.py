@@ -1,8 +1,11 @@
 """The closed-loop evaluation table counts what happened."""
 
+import dataclasses
+
 import pytest
 
-from flightcombat.jsbsim_env.engagement import DogfightConfig
+from flightcombat.envs import make_opponent
+from flightcombat.jsbsim_env.engagement import DogfightConfig, Engagement
 from flightcombat.jsbsim_env.evaluation import (
     EpisodeRecord,
     EvaluationReport,
@@ -11,6 +14,7 @@ from flightcombat.jsbsim_env.evaluation import (
     wilson_interval,
 )
 from flightcombat.jsbsim_env.opponents import LevelTurnOpponent, StraightOpponent
+from flightcombat.jsbsim_env.runner import fly_engagement
 
 
 def test_wilson_interval_known_values():
@@ -96,3 +100,29 @@ def test_an_expert_with_track_is_resynced_before_each_label_but_the_first():
     )
     # 30 labels per 3 s episode at 10 Hz; the first of each follows no flown step.
     assert report.rows[0].draws == 2 and TrackingExpert.tracked == 2 * 29
+
+
+def _flight(blue, red, engagement, seed, start):
+    """Every step's states and actions of one fight, as flown."""
+    steps = []
+
+    def record(e):
+        blue_view, red_view = e.views
+        steps.append((dataclasses.astuple(blue_view.own), dataclasses.astuple(red_view.own),
+                      blue_view.own_last_action, red_view.own_last_action))
+
+    fly_engagement(blue, red, engagement=engagement, seed=seed, start=start, on_step=record)
+    return steps
+
+
+def test_a_fight_does_not_depend_on_the_fights_flown_before():
+    """An evaluation reuses its engagement and pilots: a row must not depend on the rows
+    before it, nor a fight on the one before (a replay of one seed is the fight counted)."""
+    config = DogfightConfig(max_duration_s=20.0)
+    engagement, ace, expert = Engagement(config), make_opponent("ace", config), make_opponent(
+        "autopilot", config)
+    _flight(ace, expert, engagement, seed=4, start="offensive")
+    after = _flight(ace, expert, engagement, seed=5, start="defensive")
+    fresh = _flight(make_opponent("ace", config), make_opponent("autopilot", config),
+                    Engagement(config), seed=5, start="defensive")
+    assert len(fresh) > 100 and after == fresh  # bit for bit

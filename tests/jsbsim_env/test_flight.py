@@ -8,7 +8,8 @@ import pytest
 
 from flightcombat.jsbsim_env.actions import action_to_controls, throttle_action, validate_action
 from flightcombat.jsbsim_env.dogfight import F16DogfightEnv
-from flightcombat.jsbsim_env.simulator import InitialCondition
+from flightcombat.jsbsim_env.geodesy import EnuFrame
+from flightcombat.jsbsim_env.simulator import InitialCondition, Simulator
 from flightcombat.jsbsim_env.units import KT_TO_MPS, M_TO_FT
 
 DECISION_SUBSTEPS = 12  # 10 Hz at 120 Hz
@@ -88,3 +89,22 @@ def test_a_dive_into_the_ground_ends_the_episode(floor_m, reason):
     state = env.engagement.fighters[0].sim.state
     if reason == "crash":
         assert state.altitude_agl_m <= 0.0 or not state.finite or abs(state.load_factor_g) > 15
+
+
+def test_a_reset_does_not_depend_on_the_flights_before(f16_profile):
+    """Same initial condition, same state and same flight, bit for bit, whatever the executive
+    flew before: JSBSim's initial-condition object carries a round-off wind from reset to
+    reset (it moved alpha and the load factor in their last bits, and closed-loop fights
+    amplified that into other outcomes)."""
+    frame = EnuFrame(math.radians(37.0), math.radians(-116.0))
+    fresh, used = Simulator(f16_profile, frame), Simulator(f16_profile, frame)
+    used.reset(InitialCondition(300.0, -200.0, 4200.0, 1.0, 215.0))
+    fly(used, [1.0, 0.0, -0.8, 0.1, 0.5], 8.0)  # full burner, a hard rolling pull
+    ic = InitialCondition(-700.0, 600.0, 6600.0, 5.3, 231.0)
+    assert dataclasses.astuple(fresh.reset(ic)) == dataclasses.astuple(used.reset(ic))
+
+    def manoeuvre(state):
+        return [0.2, 0.0, -0.4 if state.time_s < 5.0 else 0.1, 0.05, 0.3]
+
+    flown = [fly(sim, manoeuvre, 10.0) for sim in (fresh, used)]
+    assert [dataclasses.astuple(s) for s in flown[0]] == [dataclasses.astuple(s) for s in flown[1]]

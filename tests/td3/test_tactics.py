@@ -103,6 +103,10 @@ def test_the_wrapper_holds_a_tactic_and_shows_the_base_mode():
     obs, _, terminated, truncated, _ = env.step(np.zeros(4, dtype=np.float32))
     assert engagement.step_count == 5  # one learner step: hold_steps env steps
     assert obs[-len(MODE_FIELDS):].sum() == 1.0 and not (terminated or truncated)
+    # The next episode starts without the last one's mode (it used to leak into the first
+    # observation, and made a fight depend on the fight before).
+    obs, _ = env.reset(seed=1, options={"start": "neutral"})
+    assert not obs[-len(MODE_FIELDS):].any()
 
 
 @pytest.mark.parametrize(
