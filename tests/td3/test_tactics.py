@@ -183,3 +183,16 @@ def test_eval_and_the_demo_say_the_policy_chooses_the_base_tactics(tmp_path, cap
     saved = json.loads(out.read_text())
     assert saved["residual"] == TACTICS.to_dict() and "tactics" in saved["layer"]
     assert _described("t.pt", PolicyOpponent(path)) == "t.pt (choosing the ace pilot's tactics)"
+
+
+def test_the_tactics_configs_differ_only_in_the_protection():
+    from pathlib import Path
+
+    from flightcombat.config import load_toml
+
+    configs = Path(__file__).resolve().parents[2] / "configs"
+    protected = setup_from_doc(load_toml(configs / "f16_vs_bc_tactics.toml"))
+    bare = setup_from_doc(load_toml(configs / "f16_vs_bc_tactics_unprotected.toml"))
+    assert protected.protection is not None and bare.protection is None
+    for field in ("residual", "td3", "train", "curriculum", "env_config", "init", "demos"):
+        assert getattr(bare, field) == getattr(protected, field), field
