@@ -319,9 +319,6 @@ class PursuitExpert(AutopilotPilot):
         super().reset(seed)
         self.mode = self.start_mode
 
-    def start(self, view: SeatView) -> None:
-        self.mode = self.start_mode
-
     def _lag(self, g, p) -> bool:
         """Lag-pursuit geometry, with hysteresis (``mode_hysteresis_deg``) on the aspect
         and angle-off thresholds: an aim that flips between lead and lag reverses the

@@ -2,6 +2,7 @@
 learner's tactic offsets on the ace's pursuit, in real JSBSim engagements."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ import torch
 from flightcombat.autopilot.guidance import Aim, tilted_up
 from flightcombat.autopilot.maneuvers import TacticBias
 from flightcombat.bc.policy_opponent import PolicyOpponent
-from flightcombat.config import ConfigError
+from flightcombat.config import ConfigError, load_toml
 from flightcombat.envs import make_opponent
 from flightcombat.f16_td3 import make_env_factory, policy_metadata, setup_from_doc, train_f16
 from flightcombat.jsbsim_env.engagement import DogfightConfig, Engagement
@@ -186,10 +187,6 @@ def test_eval_and_the_demo_say_the_policy_chooses_the_base_tactics(tmp_path, cap
 
 
 def test_the_tactics_configs_differ_only_in_the_protection():
-    from pathlib import Path
-
-    from flightcombat.config import load_toml
-
     configs = Path(__file__).resolve().parents[2] / "configs"
     protected = setup_from_doc(load_toml(configs / "f16_vs_bc_tactics.toml"))
     bare = setup_from_doc(load_toml(configs / "f16_vs_bc_tactics_unprotected.toml"))
