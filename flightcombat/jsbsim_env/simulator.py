@@ -1,8 +1,10 @@
 """One JSBSim flight model, wrapped: SI units, an exact ENU frame, cached property nodes.
 
-The executive (``FGFDMExec``) is built once per :class:`Simulator` and reused across resets:
-a reset writes the initial-condition properties and calls ``reset_to_initial_conditions``
-(~0.1 ms), where building a new executive and loading the model costs ~7 ms or more.
+Every reset runs on a freshly loaded executive (``FGFDMExec``, ~10 ms to build and load):
+JSBSim's own reset (~0.1 ms) keeps history that no property can clear (the kinematic FCS
+components' positions, the initial-condition object's derived values), and a seeded 180 s
+fight amplified it into another outcome depending on the fights flown before. A fresh
+executive costs ~1-2% of an engagement's flight (``benchmarks/env_speed.py``).
 
 Trim: JSBSim's trim routine costs ~11 ms, too slow for every reset. A profile with
 ``trim = true`` gets a :class:`TrimTable` instead: JSBSim's own trim solved once per process
@@ -266,7 +268,7 @@ class TrimTable:
         )
 
 
-#: Initial-condition properties a reset writes (after the canonical ones).
+#: Initial-condition properties a reset writes.
 _IC_PROPERTIES = (
     "ic/lat-geod-rad",
     "ic/long-gc-rad",
@@ -291,22 +293,6 @@ _WIND_PROPERTIES = (
 #: Unintegrated passes after the wind is zeroed: alpha, then the FCS and the forces, then
 #: the load factor take one pass each to reach values free of the old wind (measured).
 _SETTLE_PASSES = 3
-
-#: Written before every reset's initial conditions, so that they never depend on the last ones.
-_CANONICAL_IC = (
-    ("ic/vw-mag-fps", 0.0),
-    ("ic/vw-dir-deg", 0.0),
-    ("ic/lat-geod-rad", 0.0),
-    ("ic/long-gc-rad", 0.0),
-    ("ic/h-sl-ft", 0.0),
-    ("ic/phi-rad", 0.0),
-    ("ic/theta-rad", 0.0),
-    ("ic/psi-true-rad", 0.0),
-    ("ic/u-fps", 0.0),
-    ("ic/v-fps", 0.0),
-    ("ic/w-fps", 0.0),
-)
-
 
 #: Where trim tables are cached between processes (see TrimTable); "off" disables it.
 TRIM_CACHE_ENV = "FLIGHTCOMBAT_CACHE_DIR"
@@ -382,7 +368,30 @@ class Simulator:
         self.profile = profile
         self.frame = frame
         self.dt_s = 1.0 / sim_rate_hz
-        fdm = _load_executive(profile, self.dt_s)
+        self._bind(_load_executive(profile, self.dt_s))
+        self._trim_throttle = 0.0
+        self._trim_pitch = 0.0
+        self.state = AircraftState()
+        self.trim_table: TrimTable | None = None
+        if profile.trim:
+            key = (
+                profile.jsbsim_model,
+                profile.envelope,
+                self.dt_s,
+                frame.lat0_rad,
+                frame.lon0_rad,
+            )
+            table = _TRIM_CACHE.get(key)
+            if table is None:
+                table = _TRIM_CACHE[key] = TrimTable(profile, frame, sim_rate_hz)
+            self.trim_table = table
+        env = profile.envelope
+        self.reset(InitialCondition(0.0, 0.0, env.altitude_min_m, 0.0, env.speed_min_mps))
+
+    def _bind(self, fdm: jsbsim.FGFDMExec) -> None:
+        """Make ``fdm`` this simulator's executive: bind the property nodes read and written
+        on the hot path (a node lookup by name costs ~1 us; a bound accessor ~0.1 us)."""
+        profile = self.profile
         self._fdm = fdm
         manager = fdm.get_property_manager()
 
@@ -401,41 +410,17 @@ class Simulator:
             node(f"fcs/throttle-cmd-norm[{i}]").set_double_value for i in range(n_engines)
         )
         self._pitch_trim_setter = node("fcs/pitch-trim-cmd-norm").set_double_value
-        self._ic_setters = {
-            name: node(name).set_double_value
-            for name in {n for n, _ in _CANONICAL_IC} | set(_IC_PROPERTIES)
-        }
+        self._ic_setters = {name: node(name).set_double_value for name in _IC_PROPERTIES}
         self._wind_setters = tuple(node(p).set_double_value for p in _WIND_PROPERTIES)
         self._speedbrake_pos = node("fcs/speedbrake-pos-norm").get_double_value
         self._throttle_pos = node("fcs/throttle-pos-norm").get_double_value
         self._run = fdm.run
+        self._pristine = True  # never reset (see reset)
         self._has_gear_control = manager.get_node("fcs/gear-control", False) is not None
-        self._trim_throttle = 0.0
-        self._trim_pitch = 0.0
-        self.state = AircraftState()
-        self.trim_table: TrimTable | None = None
-        if profile.trim:
-            key = (
-                profile.jsbsim_model,
-                profile.envelope,
-                self.dt_s,
-                frame.lat0_rad,
-                frame.lon0_rad,
-            )
-            table = _TRIM_CACHE.get(key)
-            if table is None:
-                table = _TRIM_CACHE[key] = TrimTable(profile, frame, sim_rate_hz)
-            self.trim_table = table
-        # The very first reset of an executive differs (at round-off) from every later one:
-        # fly a warm-up reset so that the first real one is like all the others.
-        env = profile.envelope
-        self.reset(InitialCondition(0.0, 0.0, env.altitude_min_m, 0.0, env.speed_min_mps))
-        self.run(1)
 
     # -- reset --------------------------------------------------------------------------
     def reset(self, ic: InitialCondition) -> AircraftState:
         """Place the aircraft at ``ic``, engine running, gear up, trimmed if the profile asks."""
-        fdm = self._fdm
         # Geodetic point under the ENU position at the start altitude (the ellipsoid normal
         # tilts away from the origin's up axis by ~0.16 mrad per km).
         lat, lon, _ = self.frame.enu_to_geodetic(ic.east_m, ic.north_m, ic.altitude_m)
@@ -464,22 +449,22 @@ class Simulator:
         )
         self._trim_throttle = throttle
         self._trim_pitch = pitch_trim
-        # Why a canonical state, body velocities, two resets and run_ic: a reset must not
-        # depend on the executive's history (same seed, same trajectory). Measured on the
-        # f16: JSBSim's initial-condition object derives each value from those it held
-        # before; reset_to_initial_conditions computes the first derivatives with the gear
-        # down and the controls zeroed, which the integrators carry into the first steps
-        # (run_ic after the configuration recomputes them); and some FCS states survive a
-        # single reset. One plain reset left fresh and used executives millimetres apart
-        # after 20 s; this sequence left them bit-identical in position after 20 s but for a
-        # 1e-14 rad residue in roll, which the wind below was (now: bit for bit, tested).
+        # A reset must not depend on what the executive flew before (same seed, same fight),
+        # and JSBSim's reset keeps history: the initial-condition object derives each value
+        # from those it held before, some FCS states survive it, and its kinematic components
+        # (the f16's flaps, speedbrake, surface positions) keep their last position, which no
+        # property can write (measured: the flaps of a fight that ended slow came down at the
+        # next start, and a seeded fight's outcome depended on the fight flown before it). So
+        # every reset runs on an executive that has never been reset: ~10 ms to load, against
+        # ~1 s of flight per 180 s engagement.
+        if not self._pristine:
+            self._bind(_load_executive(self.profile, self.dt_s))
+        self._pristine = False
+        fdm = self._fdm
         set_ic = self._ic_setters
-        for _ in range(2):  # see above: an extra reset makes the next one history-free
-            for name, value in _CANONICAL_IC:
-                set_ic[name](value)
-            for name, value in ic_values:
-                set_ic[name](value)
-            fdm.reset_to_initial_conditions(0)
+        for name, value in ic_values:
+            set_ic[name](value)
+        fdm.reset_to_initial_conditions(0)
         # The reset zeroes every fcs/*-cmd-norm: controls go in after it.
         fdm["propulsion/set-running"] = -1
         self._gear_up()
@@ -487,13 +472,11 @@ class Simulator:
         self.set_controls(throttle, 0.0, 0.0, 0.0, 0.0)
         fdm.run_ic()
         # The initial-condition object keeps the wind as the difference of two velocities
-        # it re-derives at every write, so a round-off wind (~1e-13 ft/s, mostly down)
-        # survives every reset and depends on the flights before; run_ic hands it to the
-        # atmosphere. It moved alpha and the load factor in their last bits, and the closed
-        # loops of a fight turned that into other outcomes (measured: the same seed won or
-        # drew depending on the fight flown before it). Zero the wind where the model reads
-        # it, then let the derived values settle without integrating: each pass carries it
-        # one stage on (alpha, the FCS, the forces, the load factor).
+        # it re-derives at every write, so the writes above leave a round-off wind (~1e-13
+        # ft/s, mostly down) that run_ic hands to the atmosphere (on a reused executive it
+        # depended on the flights before). The arena has no wind: zero it where the model
+        # reads it, then let the derived values settle without integrating: each pass
+        # carries it one stage on (alpha, the FCS, the forces, the load factor).
         for set_wind in self._wind_setters:
             set_wind(0.0)
         fdm.suspend_integration()

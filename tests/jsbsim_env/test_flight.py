@@ -94,17 +94,25 @@ def test_a_dive_into_the_ground_ends_the_episode(floor_m, reason):
 def test_a_reset_does_not_depend_on_the_flights_before(f16_profile):
     """Same initial condition, same state and same flight, bit for bit, whatever the executive
     flew before: JSBSim's initial-condition object carries a round-off wind from reset to
-    reset (it moved alpha and the load factor in their last bits, and closed-loop fights
-    amplified that into other outcomes)."""
+    reset, and its kinematic FCS components (the f16's trailing- and leading-edge flaps, the
+    speedbrake) keep their last position through a reset; either turned a seeded fight into
+    another one, depending on the fights flown before it."""
     frame = EnuFrame(math.radians(37.0), math.radians(-116.0))
     fresh, used = Simulator(f16_profile, frame), Simulator(f16_profile, frame)
     used.reset(InitialCondition(300.0, -200.0, 4200.0, 1.0, 215.0))
     fly(used, [1.0, 0.0, -0.8, 0.1, 0.5], 8.0)  # full burner, a hard rolling pull
+    # ...then slow, nose high at idle with the brake out: below 250 kt CAS the flaps come down.
+    fly(used, [-1.0, 1.0, -0.6, 0.0, 0.0], 16.0)
+    assert used.get_property("fcs/tef-control") > 0.5, "the flaps should be out before the reset"
     ic = InitialCondition(-700.0, 600.0, 6600.0, 5.3, 231.0)
     assert dataclasses.astuple(fresh.reset(ic)) == dataclasses.astuple(used.reset(ic))
+    for name in ("fcs/tef-control", "fcs/lef-control", "fcs/speedbrake-pos-norm"):
+        assert used.get_property(name) == fresh.get_property(name), name
 
     def manoeuvre(state):
         return [0.2, 0.0, -0.4 if state.time_s < 5.0 else 0.1, 0.05, 0.3]
 
     flown = [fly(sim, manoeuvre, 10.0) for sim in (fresh, used)]
     assert [dataclasses.astuple(s) for s in flown[0]] == [dataclasses.astuple(s) for s in flown[1]]
+
+
