@@ -23,8 +23,8 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 |                 | tracking, nose-on merges, braking-curve      | seat wins ~1/6, 2/3     |
 |                 | closure, break when threatened, protections  | draws                   |
 | `ace`           | the pursuit expert with sharper gun tracking | the ace against the     |
-|                 | (:class:`AcePilot`: pointing gains, the      | expert: 79 won, 8 lost, |
-|                 | whole aileron and the lift plane held while  | 13 drawn of 100         |
+|                 | (:class:`AcePilot`: pointing gains, the      | expert: 76 won, 7 lost, |
+|                 | whole aileron and the lift plane held while  | 17 drawn of 100         |
 |                 | tracking)                                    |                         |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
@@ -448,10 +448,11 @@ class AcePilot(PursuitExpert):
 
     Why a pilot of its own and not new defaults: ``autopilot`` is the opponent every policy
     of the project is measured against, and its figures must keep meaning the same thing.
-    Measured against it (the 100 held-out starts of ``flightcombat eval``, 180 s, with fights
-    independent of the fights before them, c2dcae8): the ace wins 79 (all by the gun), loses
-    8 (one by its own over-g), draws 13; against the shipped clone (``policy:models/
-    bc_opponent.pt``) it wins 68 (7 by the gun), loses none, draws 32. Before that fix: the
+    Measured against it (the 100 held-out starts of ``flightcombat eval``, 180 s, every reset
+    on a fresh executive, bdd94cb): the ace wins 76 (all by the gun), loses 7 (one by its own
+    over-g), draws 17; against the shipped clone (``policy:models/bc_opponent.pt``) it wins 66
+    (9 by the gun), loses 5 (one by its own stall), draws 29. At c2dcae8 (the flaps of the
+    fight before still down at a reset) 79-8-13 and 68-0-32. Before that: the
     expert against itself won 13, lost 10, drew 77; the ace won 76-5-19 against it, 58 (6 by
     the gun; the expert: 62, none) against the clone, and 99 and 100 of 100 against
     ``straight`` and ``level_turn``. The gains were searched one at
