@@ -580,7 +580,8 @@ class Simulator:
 
     @property
     def fdm(self) -> jsbsim.FGFDMExec:
-        """The underlying executive, for diagnostics. Not picklable."""
+        """The underlying executive, for diagnostics. Not picklable, and replaced at every
+        :meth:`reset` (each runs on a fresh one): fetch it again after a reset."""
         return self._fdm
 
     def __getstate__(self) -> None:
