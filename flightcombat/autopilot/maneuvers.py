@@ -26,6 +26,8 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 |                 | (:class:`AcePilot`: pointing gains, the      | expert: 76 won, 7 lost, |
 |                 | whole aileron and the lift plane held while  | 17 drawn of 100         |
 |                 | tracking)                                    |                         |
+| `ace_extend`    | the ace, extending out of a defensive circle | 78-9-13 of 100 (seed    |
+|                 | after 8 s (:class:`ExtendingAcePilot`)       | block 5; the ace 79)    |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
 the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
@@ -407,8 +409,17 @@ class PursuitExpert(AutopilotPilot):
         # Gentle rolls while tracking: a fast roll at alpha slews the nose sideways (beta,
         # which the f16's rudder cannot take out) and borrows the tailerons from pitch.
         limit = self.config.pursuit.tracking_aileron_limit if mode in ("gun", "merge") else 1.0
+        throttle_cmd = self.throttle_command(mode)
+        if throttle_cmd is not None:
+            return self.autopilot.fly(s, cmd.roll_error_rad, cmd.load_factor_g,
+                                      throttle_cmd=throttle_cmd, aileron_limit=limit)
         return self.autopilot.fly(s, cmd.roll_error_rad, cmd.load_factor_g,
                                   speed_mps=self.throttle(view, mode), aileron_limit=limit)
+
+    def throttle_command(self, mode: str) -> float | None:
+        """A fixed throttle command for ``mode``, or None to hold :meth:`throttle`'s speed
+        (the expert always holds a speed)."""
+        return None
 
 
 class BreakTurnPilot(PursuitExpert):
@@ -481,6 +492,72 @@ class AcePilot(PursuitExpert):
         return dataclasses.replace(config, guidance=guidance, pursuit=pursuit)
 
 
+class ExtendingAcePilot(AcePilot):
+    """The ace, and a way out of the defensive circle: held for ``CIRCLE_ESCAPE_AFTER_S`` with
+    the opponent inside ``CIRCLE_RANGE_M`` behind its wing line and the opponent's nose
+    within ``CIRCLE_MAX_ATTACKER_ATA_DEG`` of it (a circle neither pilot's rules leave: 180 s
+    of 6-7 g with no shot either way), it extends for ``EXTEND_S``, wings level along its
+    track, nose ``EXTEND_DIVE_DEG`` low, full burner, and then flies the ace's rules again,
+    which turn it back into a head-on merge, where the ace's kills are. During the extension
+    its mode is ``"extend"``, which a tactics layer sees as no mode, and a tactic's offsets
+    change nothing but the pull cap.
+
+    Measured (the 100 held-out starts of seed blocks 3-5 no evaluation uses, then the standard
+    blocks; README "A way out of the defensive circle"): against the shipped clone it turns
+    draws into wins (alone on block 5: 74-1-25 where the ace 65-2-33; on 40 defensive starts
+    of block 4: 31-0-9 where 23-3-14), against the expert it is shot down a little more
+    often on the way out (block 5: 78-9-13 where 79-10-11; the main job's tactics policy on it
+    over blocks 0-2: 230 of 300 against the autopilot where 239, 229 of 300 against the clone
+    where 210). It is therefore a pilot of its own and not the ace's default.
+    """
+
+    name = "ace_extend"
+    #: The defensive circle: the opponent inside this range, behind our wing line, its nose
+    #: within ``CIRCLE_MAX_ATTACKER_ATA_DEG`` of us (not yet a threat's 30 deg, not a merge).
+    CIRCLE_RANGE_M = 1500.0
+    CIRCLE_MAX_ATTACKER_ATA_DEG = 60.0
+    #: After this long in such a circle the pilot extends out of it ...
+    CIRCLE_ESCAPE_AFTER_S = 8.0
+    #: ... for this long: wings level along its track, the nose this far down, full burner;
+    #: then its rules again, which turn it back into a head-on merge (where its kills are).
+    EXTEND_S = 18.0
+    EXTEND_DIVE_DEG = 10.0
+    #: The distance of the extension's aim point along the track (only its direction counts).
+    _EXTEND_AIM_DISTANCE_M = 2000.0
+    #: Since when the circle has lasted, and until when the extension runs (reset per episode).
+    _circle_since_s: float | None = None
+    _extend_until_s: float | None = None
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self._circle_since_s = None
+        self._extend_until_s = None
+
+    def _expert_aim(self, view: SeatView) -> tuple[str, Aim]:
+        t = view.time_s
+        if self._extend_until_s is not None and t < self._extend_until_s:
+            o = view.own
+            ve, vn = o.v_east_mps, o.v_north_mps
+            h = math.hypot(ve, vn) or 1.0
+            d = self._EXTEND_AIM_DISTANCE_M
+            ahead = Aim((d * ve / h, d * vn / h, 0.0), (0.0, 0.0, 0.0))
+            return "extend", tilted_up(ahead, -self.EXTEND_DIVE_DEG * DEG_TO_RAD)
+        g, tg = view.geometry, view.target_geometry
+        in_circle = (g.range_m < self.CIRCLE_RANGE_M and g.gun_angle_rad > 0.5 * math.pi
+                     and tg.ata_rad < self.CIRCLE_MAX_ATTACKER_ATA_DEG * DEG_TO_RAD)
+        if not in_circle:
+            self._circle_since_s = None
+        elif self._circle_since_s is None:
+            self._circle_since_s = t
+        elif t - self._circle_since_s > self.CIRCLE_ESCAPE_AFTER_S:
+            self._extend_until_s = t + self.EXTEND_S
+            self._circle_since_s = None
+        return super()._expert_aim(view)
+
+    def throttle_command(self, mode: str) -> float | None:
+        return FULL_BURNER_CMD if mode == "extend" else None
+
+
 #: The maneuver library by opponent name (``flightcombat.envs.OPPONENTS`` registers them).
 MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ap_straight": StraightPilot,
@@ -489,12 +566,14 @@ MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "break_turn": BreakTurnPilot,
     "autopilot": PursuitExpert,
     "ace": AcePilot,
+    "ace_extend": ExtendingAcePilot,
 }
 
 __all__ = [
     "MANEUVERS",
     "AcePilot",
     "BreakTurnPilot",
+    "ExtendingAcePilot",
     "TacticBias",
     "AutopilotPilot",
     "ClimbPilot",

@@ -1,9 +1,10 @@
 """The ace: the pursuit expert with sharper gun tracking, a pilot of its own."""
 
 import dataclasses
+import math
 
 from flightcombat.autopilot.config import autopilot_config
-from flightcombat.autopilot.maneuvers import AcePilot, PursuitExpert
+from flightcombat.autopilot.maneuvers import AcePilot, ExtendingAcePilot, PursuitExpert
 from flightcombat.envs import make_opponent
 from flightcombat.jsbsim_env.engagement import DogfightConfig, Engagement
 from flightcombat.jsbsim_env.profiles import load_profile
@@ -52,3 +53,41 @@ def test_ace_shoots_the_expert_down_where_the_expert_cannot():
     assert ace_won >= FIGHTS // 2 + 1, (ace_won, ace_lost)
     assert ace_lost <= 2
     assert ace_won > expert_won + 2
+
+
+def test_ace_extend_extends_out_of_a_defensive_circle():
+    """Held for 8 s in a defensive circle (the opponent inside 1.5 km, behind the wing line,
+    its nose within 60 deg of us) ``ace_extend`` extends for 18 s on full burner, then flies
+    the ace's rules again; the ace itself never does (measured here: from step 84)."""
+    config = DogfightConfig(max_duration_s=40.0)
+    ace = ExtendingAcePilot()
+    steps = []
+
+    def on_step(e):
+        g, tg = e.views[0].geometry, e.views[1].geometry
+        circle = (g.range_m < ExtendingAcePilot.CIRCLE_RANGE_M and g.gun_angle_rad > 0.5 * math.pi
+                  and tg.ata_rad < math.radians(ExtendingAcePilot.CIRCLE_MAX_ATTACKER_ATA_DEG))
+        steps.append((ace.mode, circle, float(e.views[0].own_last_action[0])))
+
+    fly_engagement(ace, PursuitExpert(), config, seed=10_010, start="defensive",
+                   on_step=on_step)
+    modes = [m for m, _, _ in steps]
+    first = modes.index("extend")
+    held = round(ExtendingAcePilot.CIRCLE_ESCAPE_AFTER_S / config_step_s(config))
+    # The circle lasted the whole wait before the extension, and the extension its length.
+    assert all(circle for _, circle, _ in steps[first - held:first])
+    extend = next(k for k, m in enumerate(modes[first:]) if m != "extend")
+    # Its length, within one step of the round-off of summed 0.1 s steps.
+    assert abs(extend - ExtendingAcePilot.EXTEND_S / config_step_s(config)) <= 1
+    # Full burner: the action of each step is flown in the mode the step shows.
+    assert all(t == 1.0 for _, _, t in steps[first:first + extend])
+    plain = AcePilot()
+    plain_modes = []
+    fly_engagement(plain, PursuitExpert(), config, seed=10_010, start="defensive",
+                   on_step=lambda e: plain_modes.append(plain.mode))
+    assert "extend" not in plain_modes
+    assert isinstance(make_opponent("ace_extend"), ExtendingAcePilot)
+
+
+def config_step_s(config: DogfightConfig) -> float:
+    return 1.0 / config.decision_rate_hz
