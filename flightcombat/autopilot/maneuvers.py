@@ -409,12 +409,10 @@ class PursuitExpert(AutopilotPilot):
         # Gentle rolls while tracking: a fast roll at alpha slews the nose sideways (beta,
         # which the f16's rudder cannot take out) and borrows the tailerons from pitch.
         limit = self.config.pursuit.tracking_aileron_limit if mode in ("gun", "merge") else 1.0
-        throttle_cmd = self.throttle_command(mode)
-        if throttle_cmd is not None:
-            return self.autopilot.fly(s, cmd.roll_error_rad, cmd.load_factor_g,
-                                      throttle_cmd=throttle_cmd, aileron_limit=limit)
+        # A fixed throttle command, where the mode has one, takes the place of the speed hold.
         return self.autopilot.fly(s, cmd.roll_error_rad, cmd.load_factor_g,
-                                  speed_mps=self.throttle(view, mode), aileron_limit=limit)
+                                  speed_mps=self.throttle(view, mode),
+                                  throttle_cmd=self.throttle_command(mode), aileron_limit=limit)
 
     def throttle_command(self, mode: str) -> float | None:
         """A fixed throttle command for ``mode``, or None to hold :meth:`throttle`'s speed

@@ -368,7 +368,6 @@ class Simulator:
         self.profile = profile
         self.frame = frame
         self.dt_s = 1.0 / sim_rate_hz
-        self._bind(_load_executive(profile, self.dt_s))
         self._trim_throttle = 0.0
         self._trim_pitch = 0.0
         self.state = AircraftState()
@@ -415,7 +414,6 @@ class Simulator:
         self._speedbrake_pos = node("fcs/speedbrake-pos-norm").get_double_value
         self._throttle_pos = node("fcs/throttle-pos-norm").get_double_value
         self._run = fdm.run
-        self._pristine = True  # never reset (see reset)
         self._has_gear_control = manager.get_node("fcs/gear-control", False) is not None
 
     # -- reset --------------------------------------------------------------------------
@@ -457,9 +455,7 @@ class Simulator:
         # next start, and a seeded fight's outcome depended on the fight flown before it). So
         # every reset runs on an executive that has never been reset: ~10 ms to load, against
         # ~1 s of flight per 180 s engagement.
-        if not self._pristine:
-            self._bind(_load_executive(self.profile, self.dt_s))
-        self._pristine = False
+        self._bind(_load_executive(self.profile, self.dt_s))
         fdm = self._fdm
         set_ic = self._ic_setters
         for name, value in ic_values:

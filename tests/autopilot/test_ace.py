@@ -60,6 +60,7 @@ def test_ace_extend_extends_out_of_a_defensive_circle():
     its nose within 60 deg of us) ``ace_extend`` extends for 18 s on full burner, then flies
     the ace's rules again; the ace itself never does (measured here: from step 84)."""
     config = DogfightConfig(max_duration_s=40.0)
+    step_s = 1.0 / config.decision_rate_hz
     ace = ExtendingAcePilot()
     steps = []
 
@@ -73,12 +74,12 @@ def test_ace_extend_extends_out_of_a_defensive_circle():
                    on_step=on_step)
     modes = [m for m, _, _ in steps]
     first = modes.index("extend")
-    held = round(ExtendingAcePilot.CIRCLE_ESCAPE_AFTER_S / config_step_s(config))
+    held = round(ExtendingAcePilot.CIRCLE_ESCAPE_AFTER_S / step_s)
     # The circle lasted the whole wait before the extension, and the extension its length.
     assert all(circle for _, circle, _ in steps[first - held:first])
     extend = next(k for k, m in enumerate(modes[first:]) if m != "extend")
     # Its length, within one step of the round-off of summed 0.1 s steps.
-    assert abs(extend - ExtendingAcePilot.EXTEND_S / config_step_s(config)) <= 1
+    assert abs(extend - ExtendingAcePilot.EXTEND_S / step_s) <= 1
     # Full burner: the action of each step is flown in the mode the step shows.
     assert all(t == 1.0 for _, _, t in steps[first:first + extend])
     plain = AcePilot()
@@ -87,7 +88,3 @@ def test_ace_extend_extends_out_of_a_defensive_circle():
                    on_step=lambda e: plain_modes.append(plain.mode))
     assert "extend" not in plain_modes
     assert isinstance(make_opponent("ace_extend"), ExtendingAcePilot)
-
-
-def config_step_s(config: DogfightConfig) -> float:
-    return 1.0 / config.decision_rate_hz

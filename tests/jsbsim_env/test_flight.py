@@ -114,5 +114,3 @@ def test_a_reset_does_not_depend_on_the_flights_before(f16_profile):
 
     flown = [fly(sim, manoeuvre, 10.0) for sim in (fresh, used)]
     assert [dataclasses.astuple(s) for s in flown[0]] == [dataclasses.astuple(s) for s in flown[1]]
-
-
