@@ -10,7 +10,9 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from pathlib import Path
 
+REPO = Path(__file__).resolve().parents[2]
 #: The clone's actions on 64 fixed observations, as a hash of their bytes.
 FORWARD = """
 import hashlib, os
@@ -29,8 +31,7 @@ def _forward(**env: str) -> tuple[str, str]:
     child_env = {k: v for k, v in os.environ.items() if not k.startswith("MKL_")}
     child_env.update(env)
     out = subprocess.run([sys.executable, "-c", FORWARD], capture_output=True, text=True,
-                         env=child_env, check=True, cwd=os.path.dirname(os.path.dirname(
-                             os.path.dirname(os.path.abspath(__file__)))))
+                         env=child_env, check=True, cwd=REPO)
     mode, digest = out.stdout.split()
     return mode, digest
 
