@@ -21,7 +21,9 @@ The evaluation is chosen by env family (:data:`EVALUATORS`, keyed by env id):
 ``--policy MODEL`` is the same as the positional TARGET (a run dir or a policy file). Another
 family plugs in by adding its env id and a function to :data:`EVALUATORS`. Starts are seeds
 ``10000 + 1000 * --seed + i`` for ``i < --episodes``, held out from training, so every
-evaluation of every policy sees the same starts.
+evaluation of every policy sees the same starts. ``--seed 0,1,2`` flies several such blocks
+and pools them (the F-16 table then adds a line per block): one block of 100 fights moves
+by several wins with the last bit of a float, three give a figure to hold a bar against.
 
     flightcombat eval --policy runs/f16_vs_bc/policy.pt \
         --opponents straight,level_turn,autopilot,policy:models/bc_opponent.pt \
@@ -51,6 +53,21 @@ EVAL_SEED_BASE = 10000
 EVAL_SEED_BLOCK = 1000
 
 
+def parse_blocks(text: str) -> tuple[int, ...]:
+    """``--seed``: one block of starts (``0``) or several, comma-separated (``0,1,2``)."""
+    parts = [t.strip() for t in str(text).split(",")]
+    try:
+        blocks = tuple(int(t) for t in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: give a block number (0) or several, comma-separated (0,1,2)") from None
+    if any(b < 0 for b in blocks):
+        raise argparse.ArgumentTypeError(f"{text!r}: block numbers are >= 0")
+    if len(set(blocks)) != len(blocks):
+        raise argparse.ArgumentTypeError(f"{text!r} names a block twice")
+    return blocks
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "eval", help="evaluate a trained policy over a fixed set of seeded starts",
@@ -62,7 +79,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--env", help="env id (default: from the run's config or the policy)")
     p.add_argument("--env-kwargs", help="JSON object of env arguments (overrides the run's)")
     p.add_argument("--episodes", type=int, default=100, help="starts to evaluate (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="which block of starts (default 0)")
+    p.add_argument("--seed", type=parse_blocks, default=(0,), metavar="N[,M,...]",
+                   help="which block of starts (default 0), or several pooled (0,1,2)")
     p.add_argument("--opponent", default="pure_pursuit",
                    help="dogfight opponent: pure_pursuit (default), precise_pursuit, straight"
                         " or random")
@@ -155,7 +173,7 @@ def _eval_dubins_reach(args: argparse.Namespace, policy: Any, env_id: str,
     kwargs = dict(env_kwargs)
     if "max_episode_steps" not in _user_kwargs(args):
         kwargs.pop("max_episode_steps", None)  # the study's episodes, whatever training used
-    seeds = eval_seeds(args.episodes, args.seed)
+    seeds = [s for b in args.seed for s in eval_seeds(args.episodes, b)]
     if args.picture:
         from flightcombat.dubins.evaluation import fly_reach_episode
         from flightcombat.dubins.render import save_reach_pictures
@@ -179,7 +197,7 @@ def _eval_dubins_dogfight(args: argparse.Namespace, policy: Any, env_id: str,
 
     kwargs = dict(env_kwargs)
     kwargs.pop("opponent", None)  # the single-agent env's opponent: --opponent decides here
-    seeds = eval_seeds(args.episodes, args.seed)
+    seeds = [s for b in args.seed for s in eval_seeds(args.episodes, b)]
     if args.picture:
         from flightcombat.dubins.evaluation import dogfight_picture
 
@@ -190,11 +208,14 @@ def _eval_dubins_dogfight(args: argparse.Namespace, policy: Any, env_id: str,
 class F16Report:
     """The F-16 evaluation: the per-opponent table, its settings and how long it took."""
 
-    def __init__(self, report: Any, starts: tuple[str, ...], seed: int, wall_s: float,
-                 recordings: dict[str, list[str]], protection: dict[str, Any] | None = None,
+    def __init__(self, report: Any, starts: tuple[str, ...], seeds: dict[int, int],
+                 wall_s: float, recordings: dict[str, list[str]],
+                 protection: dict[str, Any] | None = None,
                  residual: dict[str, Any] | None = None, base_only: bool = False,
                  layer: str | None = None) -> None:
-        self.report, self.starts, self.seed = report, starts, seed
+        self.report, self.starts = report, starts
+        #: block -> the first seed of its starts (``--seed``), in the order flown.
+        self.seeds = seeds
         self.wall_s, self.recordings = wall_s, recordings
         #: The envelope protection the pilot flew behind (its settings), or None.
         self.protection = protection
@@ -207,9 +228,17 @@ class F16Report:
         self.layer = layer
 
     def lines(self) -> list[str]:
+        from flightcombat.dubins.evaluation import seed_ranges
+
         n = sum(r.episodes for r in self.report.rows)
         out = self.report.table().splitlines()
-        out.append(f"{n} engagements from seeds {self.seed}.., starts cycling"
+        if len(self.seeds) > 1:
+            out.append("per block (W-L-D (crashes)):")
+            for block, rows in self.block_rows().items():
+                out.append(f"  --seed {block}: " + "; ".join(
+                    f"{r.opponent} {r.wins}-{r.losses}-{r.draws} ({r.crashes})" for r in rows))
+        seeds = sorted({e.seed for e in self.report.episodes})
+        out.append(f"{n} engagements from seeds {seed_ranges(seeds)}, starts cycling"
                    f" {', '.join(self.starts)}; {self.wall_s:.1f} s wall-clock")
         if self.protection is not None:
             on = [k for k in ("ground", "g_limit", "low_speed") if self.protection.get(k)]
@@ -223,8 +252,26 @@ class F16Report:
             out.append(f"replay of the first engagement vs {name}: {', '.join(files)}")
         return out
 
+    def block_rows(self) -> dict[int, list[Any]]:
+        """The table of each block alone (block -> its rows, one per opponent)."""
+        from flightcombat.jsbsim_env.evaluation import _tabulate
+
+        if len(self.seeds) == 1:
+            return {block: self.report.rows for block in self.seeds}
+        names = [r.opponent for r in self.report.rows]
+        episodes = self.report.episodes
+        return {block: _tabulate([e for e in episodes if first <= e.seed < first
+                                  + EVAL_SEED_BLOCK], names)
+                for block, first in self.seeds.items()}
+
     def to_dict(self) -> dict[str, Any]:
-        return {**self.report.to_dict(), "starts": list(self.starts), "seed": self.seed,
+        from dataclasses import asdict
+
+        first = next(iter(self.seeds.values()))
+        blocks = [{"block": b, "seed": self.seeds[b], "rows": [asdict(r) for r in rows]}
+                  for b, rows in self.block_rows().items()]
+        return {**self.report.to_dict(), "starts": list(self.starts), "seed": first,
+                "blocks": blocks,
                 "wall_s": self.wall_s, "recordings": self.recordings,
                 "protection": self.protection, "residual": self.residual,
                 "layer": self.layer, "base_only": self.base_only}
@@ -304,13 +351,16 @@ def _eval_f16(args: argparse.Namespace, policy: Any, env_id: str,
     protection = getattr(args, "protection", "auto")
     base_only = bool(getattr(args, "base_only", False))
     pilot = PolicyOpponent(args.policy_path, config, PROTECTION_CHOICES[protection], base_only)
-    seed = EVAL_SEED_BASE + EVAL_SEED_BLOCK * args.seed
+    seeds = {b: EVAL_SEED_BASE + EVAL_SEED_BLOCK * b for b in args.seed}
+    seed = seeds[args.seed[0]]
     jobs = args.jobs if args.jobs is not None else _default_jobs()
     if jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {jobs}")
-    tasks = [(str(args.policy_path), n, kwargs, seed, k, min(k + F16_CHUNK, args.episodes),
-              protection, base_only) for n in names for k in range(0, args.episodes, F16_CHUNK)]
-    bar = tqdm(total=args.episodes * len(names), unit="fight", desc="eval", disable=None)
+    tasks = [(str(args.policy_path), n, kwargs, first, k, min(k + F16_CHUNK, args.episodes),
+              protection, base_only) for first in seeds.values() for n in names
+             for k in range(0, args.episodes, F16_CHUNK)]
+    bar = tqdm(total=args.episodes * len(names) * len(seeds), unit="fight", desc="eval",
+               disable=None)
     t0 = time.perf_counter()
     records: list[Any] = []
     try:
@@ -330,7 +380,7 @@ def _eval_f16(args: argparse.Namespace, policy: Any, env_id: str,
         bar.close()
     wall_s = time.perf_counter() - t0
     order = {n: i for i, n in enumerate(names)}
-    records.sort(key=lambda r: (order[r.opponent], r.episode))
+    records.sort(key=lambda r: (order[r.opponent], r.seed))
     report = EvaluationReport(str(args.policy_path), _tabulate(records, names), records)
     recordings: dict[str, list[str]] = {}
     if args.record:
@@ -344,7 +394,7 @@ def _eval_f16(args: argparse.Namespace, policy: Any, env_id: str,
             # is the engagement the table's first row of this opponent counts.
             result, _ = record_episode(pilot, opponent, config, seed=seed, start=F16_STARTS[0],
                                        rrd=rrd, acmi=acmi, pilots=(str(args.policy_path), name))
-            first = next(r for r in report.episodes if r.opponent == name and r.episode == 0)
+            first = next(r for r in report.episodes if r.opponent == name and r.seed == seed)
             if (result.reason, round(result.duration_s, 6)) != (first.reason,
                                                                round(first.duration_s, 6)):
                 raise RuntimeError(
@@ -355,7 +405,7 @@ def _eval_f16(args: argparse.Namespace, policy: Any, env_id: str,
             recordings[name] = [str(rrd), str(acmi)]
     envelope = pilot.envelope
     residual = pilot.residual
-    return F16Report(report, F16_STARTS, seed, wall_s, recordings,
+    return F16Report(report, F16_STARTS, seeds, wall_s, recordings,
                      None if envelope is None else envelope.protection.to_dict(),
                      None if residual is None else residual.settings.to_dict(), base_only,
                      None if residual is None else residual.describe())
@@ -374,6 +424,11 @@ EVALUATORS: dict[str, Callable[..., Any]] = {
 def run(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if len(args.seed) > 1 and args.episodes > EVAL_SEED_BLOCK:
+        # Block b's starts are seeds 10000 + 1000 b + i: more would fly the next block's.
+        raise ValueError(f"--episodes {args.episodes} with several blocks (--seed"
+                         f" {','.join(map(str, args.seed))}): a block holds {EVAL_SEED_BLOCK}"
+                         " starts; pool more blocks instead")
     import torch
 
     # One thread: a batch of at most a few hundred observations through a small MLP gains

@@ -31,6 +31,17 @@ def eval_seeds(episodes: int = DEFAULT_EPISODES, seed: int = 0) -> list[int]:
     return [EVAL_SEED_BASE + 1000 * seed + i for i in range(episodes)]
 
 
+def seed_ranges(seeds: Sequence[int]) -> str:
+    """``seeds`` as their runs of consecutive integers: ``10000..10099, 11000..11099``."""
+    runs: list[list[int]] = []
+    for s in seeds:
+        if runs and s == runs[-1][1] + 1:
+            runs[-1][1] = s
+        else:
+            runs.append([s, s])
+    return ", ".join(f"{a}..{b}" if b > a else str(a) for a, b in runs)
+
+
 @dataclass
 class ReachReport:
     """Figures of a reach/obstacle evaluation; times are over the successful episodes."""
@@ -93,7 +104,7 @@ def evaluate_reach(policy: Callable[[Mapping[str, np.ndarray]], np.ndarray], tas
         mean_steps_to_target=float(steps[success].mean()) if ok else None,
         mean_wall_hits=float(hits.mean()), episodes_with_wall_hits=int((hits > 0).sum()),
         total_wall_hits=int(hits.sum()), mean_return=float(ret.mean()),
-        seeds=f"{seeds[0]}..{seeds[-1]}" if n > 1 else str(seeds[0]))
+        seeds=seed_ranges(seeds))
 
 
 @dataclass
@@ -149,7 +160,7 @@ def evaluate_dogfight(policy: Callable[[np.ndarray], np.ndarray], opponent: Any,
         mean_agent_wall_hits=float(res["agent_wall_hits"].mean()),
         mean_opponent_wall_hits=float(res["opponent_wall_hits"].mean()),
         mean_return=float(res["return"].mean()),
-        seeds=f"{seeds[0]}..{seeds[-1]}" if len(seeds) > 1 else str(seeds[0]))
+        seeds=seed_ranges(seeds))
 
 
 def fly_reach_episode(policy: Callable[[Mapping[str, np.ndarray]], np.ndarray], task: str,

@@ -16,6 +16,7 @@ from flightcombat.dubins.evaluation import (
     evaluate_dogfight,
     evaluate_reach,
     fly_reach_episode,
+    seed_ranges,
 )
 from flightcombat.dubins.opponents import PurePursuit
 from flightcombat.dubins.render import save_reach_pictures
@@ -40,6 +41,12 @@ def test_eval_seeds_are_fixed_and_distinct_blocks():
     assert eval_seeds(2, seed=1) == [11_000, 11_001]
     with pytest.raises(ValueError):
         eval_seeds(0)
+
+
+def test_seed_ranges_name_runs_of_consecutive_seeds():
+    assert seed_ranges([10_000, 10_001, 10_002]) == "10000..10002"
+    assert (seed_ranges([10_000, 10_001, 11_000, 11_001, 13_000])
+            == "10000..10001, 11000..11001, 13000")
 
 
 def test_batched_evaluation_equals_single_env_episodes():
@@ -123,6 +130,19 @@ def test_eval_command_dogfight_policy_file(tmp_path, capsys):
     assert main(["eval", str(p), "--episodes", "3", "--opponent", "straight"]) == 0
     text = capsys.readouterr().out
     assert "against straight" in text and "won" in text
+
+
+def test_eval_command_pools_blocks_of_starts(tmp_path, capsys):
+    p = _tiny_policy(tmp_path / "p.pt", 9, "flightcombat/DubinsDogfight-v0", {})
+    outs = {}
+    for seed in ("0", "1", "0,1"):
+        outs[seed] = tmp_path / f"{seed}.json"
+        assert main(["eval", str(p), "--episodes", "3", "--opponent", "straight", "--seed", seed,
+                     "--json", str(outs[seed])]) == 0
+    assert "seeds 10000..10002, 11000..11002" in capsys.readouterr().out
+    a, b, both = (json.loads(outs[s].read_text()) for s in ("0", "1", "0,1"))
+    assert both["engagements"] == 6
+    assert both["win_rate"] == pytest.approx((a["win_rate"] + b["win_rate"]) / 2)
 
 
 def test_eval_command_errors(tmp_path, capsys):

@@ -95,6 +95,46 @@ def test_the_same_seed_flies_the_same_engagements(tmp_path, push):
     assert [e["seed"] for e in c] == [11000, 11001] and c != a
 
 
+def test_several_blocks_pool_the_single_block_evaluations(tmp_path, push, capsys):
+    files = {}
+    for seed in ("0", "2", "0,2"):
+        files[seed] = tmp_path / f"s{seed}.json"
+        assert _eval("--policy", str(CLONE), "--opponents", f"level_turn,policy:{push}",
+                     "--episodes", "2", "--jobs", "1", "--seed", seed,
+                     "--json", str(files[seed])) == 0
+    text = capsys.readouterr().out.split("policy ")[-1]  # the pooled run's output
+    a, c, pooled = (json.loads(files[s].read_text()) for s in ("0", "2", "0,2"))
+    for name in ("level_turn", f"policy:{push}"):
+        def eps(d, name=name):
+            return [e for e in d["episodes"] if e["opponent"] == name]
+
+        assert eps(pooled) == eps(a) + eps(c)  # the same fights, block by block
+    rows = {r["opponent"]: r for r in pooled["rows"]}
+    for one in (a, c):
+        for r in one["rows"]:
+            assert r["episodes"] == 2
+    assert rows[f"policy:{push}"]["episodes"] == 4
+    assert rows[f"policy:{push}"]["wins"] == sum(
+        r["wins"] for d in (a, c) for r in d["rows"] if r["opponent"] == f"policy:{push}")
+    assert [b["block"] for b in pooled["blocks"]] == [0, 2]
+    assert [b["seed"] for b in pooled["blocks"]] == [10000, 12000]
+    assert pooled["blocks"][0]["rows"] == a["rows"] and pooled["blocks"][1]["rows"] == c["rows"]
+    assert "--seed 2: level_turn" in text and "seeds 10000..10001, 12000..12001" in text
+
+
+@pytest.mark.parametrize("seed, match", [("0,0", "names a block twice"), ("one", "block number"),
+                                         ("-1", ">= 0")])
+def test_bad_blocks_are_refused(seed, match, capsys):
+    with pytest.raises(SystemExit):
+        _eval("--policy", str(CLONE), "--seed", seed)
+    assert match in capsys.readouterr().err
+
+
+def test_more_starts_than_a_block_holds_are_refused_when_pooling(capsys):
+    assert _eval("--policy", str(CLONE), "--seed", "0,1", "--episodes", "1001") == 2
+    assert "a block holds 1000 starts" in capsys.readouterr().err
+
+
 def test_positional_run_dir_of_an_f16_run(tmp_path, push, capsys):
     config = tmp_path / "f16.toml"
     config.write_text(textwrap.dedent(f"""
