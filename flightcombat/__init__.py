@@ -4,17 +4,7 @@ Importing the package registers its Gymnasium environments under the ``flightcom
 namespace (the registration itself imports nothing heavy).
 """
 
-import os
 from importlib.metadata import PackageNotFoundError, version
-
-#: MKL's conditional numerical reproducibility: the networks' float32 products take the
-#: AVX2 code path on every CPU that has it. Without it MKL picks kernels by the CPU, an
-#: AVX-512 machine rounds a policy's output otherwise than an AVX2 one, and a 180 s
-#: dogfight turns that last bit into another fight: the main job's seeded evaluation won 81
-#: of 100 against the autopilot on one machine and 76 on another. It only takes effect if
-#: set before torch first multiplies; an environment that sets it keeps its own value.
-MKL_CBWR = "AVX2"
-os.environ.setdefault("MKL_CBWR", MKL_CBWR)
 
 try:
     __version__ = version("flightcombat")

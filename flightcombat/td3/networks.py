@@ -331,11 +331,63 @@ def save_policy(
     return path
 
 
+#: Products held at once by :func:`exact_forward` (N rows x fan_out x fan_in doubles): the
+#: batch is cut into chunks of at most this many, ~16 MB of temporaries.
+_EXACT_CHUNK_ELEMENTS = 1 << 21
+
+
+def exact_forward(layers: Sequence[tuple[np.ndarray, np.ndarray]], activation: str,
+                  scale: np.ndarray, bias: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The actor's float32 forward pass, computed so that every CPU gets the same bits.
+
+    A BLAS picks its kernels by the CPU (AVX2, AVX-512, another vendor's), each summing a
+    dot product in its own order, and a 180 s dogfight turns the last bit of an action into
+    another fight. Here each product of two float32 numbers is formed in float64, where it is
+    exact (24 + 24 bits of mantissa fit in 53), the products are summed by NumPy's pairwise
+    summation (a fixed order, whatever the CPU), the bias added, and the sum rounded to
+    float32: the layer a float32 network computes, to within its rounding, with nothing
+    left to the CPU. The activations: ReLU is exact; tanh and ELU are evaluated in float64
+    and rounded to float32 (a libm's last-bit difference there survives only if it straddles
+    a float32 rounding boundary, about one value in 10^8).
+
+    ``layers``: (weight (fan_out, fan_in), bias (fan_out,)) per ``nn.Linear``, float64
+    holding float32 values; ``x``: float32 ``(N, fan_in)``. Returns float32 ``(N, act_dim)``.
+    """
+    h = np.asarray(x, dtype=np.float32).astype(np.float64)
+    last = len(layers) - 1
+    for i, (w, b) in enumerate(layers):
+        fan_out, fan_in = w.shape
+        rows = max(1, _EXACT_CHUNK_ELEMENTS // (fan_out * fan_in))
+        z = np.empty((len(h), fan_out), dtype=np.float64)
+        for r in range(0, len(h), rows):
+            # (n, 1, fan_in) * (fan_out, fan_in): exact products; sum over the contiguous
+            # last axis: pairwise, in the same order on every CPU.
+            z[r:r + rows] = (h[r:r + rows, None, :] * w).sum(axis=-1)
+        z = (z + b).astype(np.float32).astype(np.float64)
+        if i == last:
+            z = np.tanh(z)
+        elif activation == "relu":
+            z = np.maximum(z, 0.0)
+        elif activation == "tanh":
+            z = np.tanh(z)
+        else:  # elu (alpha 1)
+            z = np.where(z > 0.0, z, np.expm1(np.minimum(z, 0.0)))
+        h = z.astype(np.float32).astype(np.float64)
+    return (bias + h * scale).astype(np.float32)
+
+
 class Policy:
     """A loaded policy: ``policy(obs) -> action`` with numpy in and out.
 
     ``obs`` may be one observation ``(obs_dim,)`` or a batch ``(N, obs_dim)``; with
     ``metadata["obs_keys"]`` set, also a dict observation (or a dict of batches).
+
+    One observation (a seat of a dogfight acting) is computed on the CPU by
+    :func:`exact_forward`, from the actor's weights as they were when this object was made:
+    the same action, to the bit, on every CPU, so that a seeded evaluation is the same fights
+    on any machine. A batch (a vector env's observations at once) takes the torch module's
+    pass, ~20x faster per row (its bits may depend on the CPU's BLAS kernels), as does any
+    input on another device.
     """
 
     def __init__(
@@ -354,6 +406,13 @@ class Policy:
             self.normaliser = ObsNormaliser(self.obs_dim)
             self.normaliser.load_state_dict(obs_normaliser_stats)
         self.obs_keys: list[str] | None = self.metadata.get("obs_keys")
+        self._exact: tuple[Any, ...] | None = None
+        if self.device.type == "cpu":
+            linears = [m for m in actor.net if isinstance(m, nn.Linear)]
+            f64 = lambda t: t.detach().cpu().double().numpy()  # noqa: E731
+            self._exact = ([(f64(m.weight), f64(m.bias)) for m in linears],
+                           actor.init_kwargs["activation"], f64(actor.action_scale),
+                           f64(actor.action_bias))
 
     def _flatten(self, obs: Any) -> np.ndarray:
         if isinstance(obs, Mapping):
@@ -379,8 +438,12 @@ class Policy:
             raise ValueError("Policy: observation contains NaN or inf")
         if self.normaliser is not None:
             x2 = self.normaliser.normalise_np(x2)
-        with torch.no_grad():
-            act = self.actor(torch.as_tensor(x2, device=self.device)).cpu().numpy()
+        if single and self._exact is not None:
+            layers, activation, scale, bias = self._exact
+            act = exact_forward(layers, activation, scale, bias, x2)
+        else:
+            with torch.no_grad():
+                act = self.actor(torch.as_tensor(x2, device=self.device)).cpu().numpy()
         return act[0] if single else act
 
 
