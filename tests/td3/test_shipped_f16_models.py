@@ -33,4 +33,8 @@ def test_a_shipped_policy_is_the_one_its_card_describes(card_name):
         assert pilot.envelope.protection.to_dict() == ev["protection"]
     assert (pilot.residual.settings.to_dict() if pilot.residual else None) == ev.get("residual")
     rows = {r["opponent"]: r for r in ev["rows"]}
-    assert all(r["episodes"] == 100 for r in rows.values()) and "autopilot" in rows
+    blocks = ev.get("blocks") or [{"rows": ev["rows"]}]  # one block, or --seed 0,1,2 pooled
+    assert all(r["episodes"] == 100 for b in blocks for r in b["rows"]) and "autopilot" in rows
+    for name, row in rows.items():  # the pooled table is the sum of its blocks'
+        assert row["wins"] == sum(r["wins"] for b in blocks for r in b["rows"]
+                                  if r["opponent"] == name)
