@@ -153,9 +153,12 @@ def _digest(**env: str) -> str:
 
 
 def _numpy_dispatch_found() -> str:
-    """NumPy's dispatched (non-baseline) SIMD targets this CPU has, to switch off."""
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
-
+    """NumPy's dispatched (non-baseline) SIMD targets this CPU has, to switch off ("" where
+    this NumPy does not say: its private module moved)."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    except ImportError:
+        return ""
     return " ".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f))
 
 
