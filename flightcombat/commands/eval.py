@@ -165,15 +165,22 @@ def resolve_target(target: Path, env: str | None, env_kwargs_json: str | None
     return policy_path, env_id, kwargs, policy
 
 
+def _dubins_seeds(args: argparse.Namespace) -> list[int]:
+    """The starts of every block ``--seed`` names, block after block."""
+    from flightcombat.dubins.evaluation import eval_seeds
+
+    return [s for b in args.seed for s in eval_seeds(args.episodes, b)]
+
+
 def _eval_dubins_reach(args: argparse.Namespace, policy: Any, env_id: str,
                        env_kwargs: Mapping[str, Any]) -> Any:
-    from flightcombat.dubins.evaluation import eval_seeds, evaluate_reach
+    from flightcombat.dubins.evaluation import evaluate_reach
 
     task = "obstacles" if env_id == "flightcombat/DubinsObstacles-v0" else "reach"
     kwargs = dict(env_kwargs)
     if "max_episode_steps" not in _user_kwargs(args):
         kwargs.pop("max_episode_steps", None)  # the study's episodes, whatever training used
-    seeds = [s for b in args.seed for s in eval_seeds(args.episodes, b)]
+    seeds = _dubins_seeds(args)
     if args.picture:
         from flightcombat.dubins.evaluation import fly_reach_episode
         from flightcombat.dubins.render import save_reach_pictures
@@ -193,11 +200,11 @@ def _user_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 
 def _eval_dubins_dogfight(args: argparse.Namespace, policy: Any, env_id: str,
                           env_kwargs: Mapping[str, Any]) -> Any:
-    from flightcombat.dubins.evaluation import eval_seeds, evaluate_dogfight
+    from flightcombat.dubins.evaluation import evaluate_dogfight
 
     kwargs = dict(env_kwargs)
     kwargs.pop("opponent", None)  # the single-agent env's opponent: --opponent decides here
-    seeds = [s for b in args.seed for s in eval_seeds(args.episodes, b)]
+    seeds = _dubins_seeds(args)
     if args.picture:
         from flightcombat.dubins.evaluation import dogfight_picture
 
