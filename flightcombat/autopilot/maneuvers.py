@@ -28,6 +28,9 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 |                 | tracking)                                    |                         |
 | `ace_extend`    | the ace, extending out of a defensive circle | 78-9-13 of 100 (seed    |
 |                 | after 8 s (:class:`ExtendingAcePilot`)       | block 5; the ace 79)    |
+| `ace_downhill`  | `ace_extend` fighting downhill: its lead and | 70-8-22 of 100 (seed    |
+|                 | lag aims tilted down high up                 | block 7; `ace_extend`   |
+|                 | (:class:`DownhillAcePilot`)                  | 69-13-18)               |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
 the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
@@ -556,6 +559,55 @@ class ExtendingAcePilot(AcePilot):
         return FULL_BURNER_CMD if mode == "extend" else None
 
 
+class DownhillAcePilot(ExtendingAcePilot):
+    """``ace_extend``, fighting downhill: above ``DOWNHILL_STAGES``' altitudes the aim of
+    lead and lag pursuit is tilted down (25 deg above 3.5 km, 10 deg above 2 km), so that
+    the fight sinks to 2-3.5 km and stays there; merges, gun tracking, breaks, the extension
+    and the protections are ``ace_extend``'s, and a tactic's climb offset adds to the tilt.
+
+    Why: the shipped clone (``policy:models/bc_opponent.pt``) loses mostly by breaking
+    itself, by over-g (it pulls past 10 g in lead pursuit, at 200-370 m/s CAS, most often
+    220-260) or at the hard deck, and the F-16 can only pull 10 g above about corner speed.
+    Fought at 5-7 km, where two equal pursuers drift, the fight bleeds to 130-200 m/s CAS,
+    where the clone cannot over-stress, and ends in two circles of head-on passes, drawn.
+    Lower, the engine gives more of the energy back and the clone flies fast enough to
+    break.
+
+    Measured alone against the clone on the 100 starts of each of seed blocks 3-8 (no
+    evaluation uses them; 180 s, the starts of ``flightcombat eval``): 483 of 600 won
+    (80 / 81 / 83 / 75 / 85 / 79) where ``ace_extend`` 460 (71 / 81 / 73 / 77 / 82 / 76).
+    The stages were chosen on blocks 7-8 without the limit on a target above us (91 and 75;
+    one stage, 15 deg above 2.5 km: 89 and 78; on block 7 10 deg: 87, 20 deg: 85, 30 deg
+    above 2 km: 80, a climb of 20 deg instead: 47). Without that limit the rule won 506 of
+    the 600, but killed only 40 of the standard block's 100 ``straight`` targets and 41
+    ``level_turn`` ones (with it, on block 3: 98 and 99). Against the
+    expert on block 7: 70-8-22 where ``ace_extend`` 69-13-18; on the standard block alone
+    68-6-26 where ``ace_extend`` 74-10-16, and against the clone 80-1-19 where 80-2-18. A
+    pilot of its own, as the extension is.
+    """
+
+    name = "ace_downhill"
+    #: (altitude above which (m), tilt of the lead and lag aims (deg)), highest first.
+    DOWNHILL_STAGES: tuple[tuple[float, float], ...] = ((3500.0, -25.0), (2000.0, -10.0))
+    #: The modes whose aim the downhill rule tilts (not the merge and the gun: their aim is
+    #: the gun's; not the break: it must face the attacker).
+    DOWNHILL_MODES = ("lead", "lag")
+    #: ... and only while the target is less than this far above us: one that does not
+    #: follow us down (flying straight, or a level turn) must be climbed to (figures in the
+    #: class docstring).
+    TARGET_ABOVE_LIMIT_M = 300.0
+
+    def _expert_aim(self, view: SeatView) -> tuple[str, Aim]:
+        mode, aim = super()._expert_aim(view)
+        altitude_m = view.own.altitude_m
+        if (mode in self.DOWNHILL_MODES
+                and view.target.altitude_m < altitude_m + self.TARGET_ABOVE_LIMIT_M):
+            for above_m, tilt_deg in self.DOWNHILL_STAGES:
+                if altitude_m > above_m:
+                    return mode, tilted_up(aim, tilt_deg * DEG_TO_RAD)
+        return mode, aim
+
+
 #: The maneuver library by opponent name (``flightcombat.envs.OPPONENTS`` registers them).
 MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ap_straight": StraightPilot,
@@ -565,12 +617,14 @@ MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "autopilot": PursuitExpert,
     "ace": AcePilot,
     "ace_extend": ExtendingAcePilot,
+    "ace_downhill": DownhillAcePilot,
 }
 
 __all__ = [
     "MANEUVERS",
     "AcePilot",
     "BreakTurnPilot",
+    "DownhillAcePilot",
     "ExtendingAcePilot",
     "TacticBias",
     "AutopilotPilot",

@@ -3,8 +3,15 @@
 import dataclasses
 import math
 
+import numpy as np
+
 from flightcombat.autopilot.config import autopilot_config
-from flightcombat.autopilot.maneuvers import AcePilot, ExtendingAcePilot, PursuitExpert
+from flightcombat.autopilot.maneuvers import (
+    AcePilot,
+    DownhillAcePilot,
+    ExtendingAcePilot,
+    PursuitExpert,
+)
 from flightcombat.envs import make_opponent
 from flightcombat.jsbsim_env.engagement import DogfightConfig, Engagement
 from flightcombat.jsbsim_env.profiles import load_profile
@@ -88,3 +95,64 @@ def test_ace_extend_extends_out_of_a_defensive_circle():
                    on_step=lambda e: plain_modes.append(plain.mode))
     assert "extend" not in plain_modes
     assert isinstance(make_opponent("ace_extend"), ExtendingAcePilot)
+
+
+def _elevation_deg(aim) -> float:
+    x, y, z = aim.rel_position_m
+    return math.degrees(math.atan2(z, math.hypot(x, y)))
+
+
+def test_ace_downhill_tilts_lead_and_lag_down_by_altitude_only():
+    """The same view at three altitudes: above 3.5 km the lead aim is 25 deg under
+    ``ace_extend``'s, above 2 km 10 deg, lower the same aim; with the target more than
+    300 m above us, or in the merge, the same aim as ``ace_extend``'s."""
+    eng = Engagement(DogfightConfig())
+    eng.reset(np.random.default_rng(10_000), kind="offensive")
+    view = eng.views[0]
+    tilts = {}
+    limit_m = DownhillAcePilot.TARGET_ABOVE_LIMIT_M
+    for altitude_m, target_above_m, want_deg in (
+            (5_000.0, 0.0, -25.0), (3_000.0, limit_m - 1.0, -10.0), (1_500.0, -500.0, 0.0),
+            (5_000.0, limit_m + 1.0, 0.0), (3_000.0, 1_000.0, 0.0)):
+        high = dataclasses.replace(
+            view, own=dataclasses.replace(view.own, altitude_m=altitude_m),
+            target=dataclasses.replace(view.target, altitude_m=altitude_m + target_above_m))
+        downhill, extend = DownhillAcePilot(), ExtendingAcePilot()
+        for pilot in (downhill, extend):
+            pilot.reset(0)
+            pilot._prepare(high)
+        mode, aim = downhill._expert_aim(high)
+        extend_mode, extend_aim = extend._expert_aim(high)
+        assert mode == extend_mode == "lead"
+        key = (altitude_m, target_above_m)
+        tilts[key] = _elevation_deg(aim) - _elevation_deg(extend_aim)
+        assert math.isclose(tilts[key], want_deg, abs_tol=1e-6), tilts
+    # A head-on start inside merge range: the merge's aim is the gun's, at any altitude.
+    eng.reset(np.random.default_rng(10_031), kind="head_on")
+    view = eng.views[0]
+    merge = dataclasses.replace(view, own=dataclasses.replace(view.own, altitude_m=6_000.0))
+    downhill, extend = DownhillAcePilot(), ExtendingAcePilot()
+    for pilot in (downhill, extend):
+        pilot.reset(0)
+        pilot._prepare(merge)
+    mode, aim = downhill._expert_aim(merge)
+    assert mode == "merge"
+    assert aim == extend._expert_aim(merge)[1]
+    assert isinstance(make_opponent("ace_downhill"), DownhillAcePilot)
+
+
+def test_ace_downhill_fights_lower_than_ace_extend():
+    """The same two fights against the expert: the downhill pilot's mean altitude over the
+    first minute is well under ``ace_extend``'s (measured here: 2.7 and 1.3 km lower)."""
+    config = DogfightConfig(max_duration_s=60.0)
+
+    def mean_altitude_m(pilot_cls, seed, start):
+        altitudes = []
+        fly_engagement(pilot_cls(), PursuitExpert(), config, seed=seed, start=start,
+                       on_step=lambda e: altitudes.append(e.views[0].own.altitude_m))
+        return sum(altitudes) / len(altitudes)
+
+    for seed, start in ((10_000, "offensive"), (10_005, "neutral")):
+        extend = mean_altitude_m(ExtendingAcePilot, seed, start)
+        downhill = mean_altitude_m(DownhillAcePilot, seed, start)
+        assert downhill < extend - 1_000.0, (seed, extend, downhill)
