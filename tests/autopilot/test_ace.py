@@ -102,6 +102,22 @@ def _elevation_deg(aim) -> float:
     return math.degrees(math.atan2(z, math.hypot(x, y)))
 
 
+def _at_altitudes(view, own_m: float, target_m: float):
+    """``view`` with own and target altitudes replaced (the geometry left as it is)."""
+    return dataclasses.replace(view, own=dataclasses.replace(view.own, altitude_m=own_m),
+                               target=dataclasses.replace(view.target, altitude_m=target_m))
+
+
+def _downhill_and_extend_aims(view):
+    """(mode, aim) of a fresh ``ace_downhill`` and of a fresh ``ace_extend`` on ``view``."""
+    aims = []
+    for pilot in (DownhillAcePilot(), ExtendingAcePilot()):
+        pilot.reset(0)
+        pilot._prepare(view)
+        aims.append(pilot._expert_aim(view))
+    return aims
+
+
 def test_ace_downhill_tilts_lead_and_lag_down_by_altitude_only():
     """The same view at three altitudes: above 3.5 km the lead aim is 25 deg under
     ``ace_extend``'s, above 2 km 10 deg, lower the same aim; with the target more than
@@ -114,30 +130,18 @@ def test_ace_downhill_tilts_lead_and_lag_down_by_altitude_only():
     for altitude_m, target_above_m, want_deg in (
             (5_000.0, 0.0, -25.0), (3_000.0, limit_m - 1.0, -10.0), (1_500.0, -500.0, 0.0),
             (5_000.0, limit_m + 1.0, 0.0), (3_000.0, 1_000.0, 0.0)):
-        high = dataclasses.replace(
-            view, own=dataclasses.replace(view.own, altitude_m=altitude_m),
-            target=dataclasses.replace(view.target, altitude_m=altitude_m + target_above_m))
-        downhill, extend = DownhillAcePilot(), ExtendingAcePilot()
-        for pilot in (downhill, extend):
-            pilot.reset(0)
-            pilot._prepare(high)
-        mode, aim = downhill._expert_aim(high)
-        extend_mode, extend_aim = extend._expert_aim(high)
+        (mode, aim), (extend_mode, extend_aim) = _downhill_and_extend_aims(
+            _at_altitudes(view, altitude_m, altitude_m + target_above_m))
         assert mode == extend_mode == "lead"
         key = (altitude_m, target_above_m)
         tilts[key] = _elevation_deg(aim) - _elevation_deg(extend_aim)
         assert math.isclose(tilts[key], want_deg, abs_tol=1e-6), tilts
     # A head-on start inside merge range: the merge's aim is the gun's, at any altitude.
     eng.reset(np.random.default_rng(10_031), kind="head_on")
-    view = eng.views[0]
-    merge = dataclasses.replace(view, own=dataclasses.replace(view.own, altitude_m=6_000.0))
-    downhill, extend = DownhillAcePilot(), ExtendingAcePilot()
-    for pilot in (downhill, extend):
-        pilot.reset(0)
-        pilot._prepare(merge)
-    mode, aim = downhill._expert_aim(merge)
+    (mode, aim), (_, extend_aim) = _downhill_and_extend_aims(
+        _at_altitudes(eng.views[0], 6_000.0, 6_000.0))
     assert mode == "merge"
-    assert aim == extend._expert_aim(merge)[1]
+    assert aim == extend_aim
     assert isinstance(make_opponent("ace_downhill"), DownhillAcePilot)
 
 
