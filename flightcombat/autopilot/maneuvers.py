@@ -562,7 +562,7 @@ class ExtendingAcePilot(AcePilot):
 class DownhillAcePilot(ExtendingAcePilot):
     """``ace_extend``, fighting downhill: above ``DOWNHILL_STAGES``' altitudes the aim of
     lead and lag pursuit is tilted down (25 deg above 3.5 km, 10 deg above 2 km), so that
-    the fight sinks to 2-3.5 km and stays there; merges, gun tracking, breaks, the extension
+    the fight sinks to 2-4 km and stays there; merges, gun tracking, breaks, the extension
     and the protections are ``ace_extend``'s, and a tactic's climb offset adds to the tilt.
 
     Why: the shipped clone (``policy:models/bc_opponent.pt``) loses mostly by breaking
@@ -580,10 +580,10 @@ class DownhillAcePilot(ExtendingAcePilot):
     one stage, 15 deg above 2.5 km: 89 and 78; on block 7 10 deg: 87, 20 deg: 85, 30 deg
     above 2 km: 80, a climb of 20 deg instead: 47). Without that limit the rule won 506 of
     the 600, but killed only 40 of the standard block's 100 ``straight`` targets and 41
-    ``level_turn`` ones (with it, on block 3: 98 and 99). Against the
-    expert on block 7: 70-8-22 where ``ace_extend`` 69-13-18; on the standard block alone
-    68-6-26 where ``ace_extend`` 74-10-16, and against the clone 80-1-19 where 80-2-18. A
-    pilot of its own, as the extension is.
+    ``level_turn`` ones (with it, on block 3: 98 and 99). Against the expert on block 7:
+    70-8-22 where ``ace_extend`` 69-13-18; on the standard block alone 68-6-26 where
+    ``ace_extend`` 74-10-16, and against the clone 80-1-19 where 80-2-18. A pilot of its
+    own, as the extension is.
     """
 
     name = "ace_downhill"
