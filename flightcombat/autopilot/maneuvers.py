@@ -31,6 +31,9 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 | `ace_downhill`  | `ace_extend` fighting downhill: its lead and | 70-8-22 of 100 (seed    |
 |                 | lag aims tilted down high up                 | block 7; `ace_extend`   |
 |                 | (:class:`DownhillAcePilot`)                  | 69-13-18)               |
+| `ace_adaptive`  | the ace, and `ace_downhill` once the target  | the ace's: the expert   |
+|                 | is seen past 8.8 g                           | never sets the switch   |
+|                 | (:class:`AdaptiveAcePilot`)                  | off (300 fights)        |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
 the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
@@ -608,6 +611,38 @@ class DownhillAcePilot(ExtendingAcePilot):
         return mode, aim
 
 
+class AdaptiveAcePilot(DownhillAcePilot):
+    """The ace until the target is seen pulling past ``OVERSTRESS_SEEN_G``; from then on, to
+    the end of the fight, ``ace_downhill`` (the extension and the downhill rule). The expert
+    holds its 7 g (never past 8.6 g in 40 fights against the main job), the clone overshoots
+    it (past 9 g in 35 of those 40): against the expert this is the ace, whose figures the
+    extension and the downhill rule cost; against the clone a pilot that makes it fly fast
+    and break itself.
+
+    Measured under the main job's tactics weights on seed blocks 4 / 7 / 8 (no evaluation
+    uses them): against the expert 79 / 86 / 78 of 100, the same fights as the ace's (the
+    switch never went off); against the clone 81 / 75 / 77 where the ace 72 / 76 / 74.
+    At 8.5 g the expert set it off in some fights (blocks 0-2: 238 of 300 where the ace
+    242).
+    """
+
+    name = "ace_adaptive"
+    #: A target seen above this load factor over-stresses: fight it downhill.
+    OVERSTRESS_SEEN_G = 8.8
+    _overstress_seen = False
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self._overstress_seen = False
+
+    def _expert_aim(self, view: SeatView) -> tuple[str, Aim]:
+        if view.target.load_factor_g > self.OVERSTRESS_SEEN_G:
+            self._overstress_seen = True
+        if self._overstress_seen:
+            return super()._expert_aim(view)
+        return AcePilot._expert_aim(self, view)
+
+
 #: The maneuver library by opponent name (``flightcombat.envs.OPPONENTS`` registers them).
 MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ap_straight": StraightPilot,
@@ -618,11 +653,13 @@ MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ace": AcePilot,
     "ace_extend": ExtendingAcePilot,
     "ace_downhill": DownhillAcePilot,
+    "ace_adaptive": AdaptiveAcePilot,
 }
 
 __all__ = [
     "MANEUVERS",
     "AcePilot",
+    "AdaptiveAcePilot",
     "BreakTurnPilot",
     "DownhillAcePilot",
     "ExtendingAcePilot",

@@ -8,6 +8,7 @@ import numpy as np
 from flightcombat.autopilot.config import autopilot_config
 from flightcombat.autopilot.maneuvers import (
     AcePilot,
+    AdaptiveAcePilot,
     DownhillAcePilot,
     ExtendingAcePilot,
     PursuitExpert,
@@ -160,3 +161,32 @@ def test_ace_downhill_fights_lower_than_ace_extend():
         extend = mean_altitude_m(ExtendingAcePilot, seed, start)
         downhill = mean_altitude_m(DownhillAcePilot, seed, start)
         assert downhill < extend - 1_000.0, (seed, extend, downhill)
+
+
+def test_ace_adaptive_is_the_ace_until_the_target_over_stresses():
+    """The ace's aim until the target is seen past 8.8 g; from then on, to the next reset,
+    ``ace_downhill``'s (25 deg down at 5 km), even once the target unloads."""
+    eng = Engagement(DogfightConfig())
+    eng.reset(np.random.default_rng(10_000), kind="offensive")
+    level = _at_altitudes(eng.views[0], 5_000.0, 5_000.0)
+
+    def pulling(view, load_factor_g):
+        return dataclasses.replace(
+            view, target=dataclasses.replace(view.target, load_factor_g=load_factor_g))
+
+    adaptive, ace = AdaptiveAcePilot(), AcePilot()
+    for pilot in (adaptive, ace):
+        pilot.reset(0)
+        pilot._prepare(level)
+    limit_g = AdaptiveAcePilot.OVERSTRESS_SEEN_G
+    ace_aim = ace._expert_aim(level)[1]
+    assert adaptive._expert_aim(pulling(level, limit_g))[1] == ace_aim
+    tilts = []
+    for g in (limit_g + 0.1, 1.0):
+        mode, aim = adaptive._expert_aim(pulling(level, g))
+        assert mode == "lead"
+        tilts.append(_elevation_deg(aim) - _elevation_deg(ace_aim))
+    assert all(math.isclose(t, -25.0, abs_tol=1e-6) for t in tilts), tilts
+    adaptive.reset(0)
+    assert adaptive._expert_aim(level)[1] == ace_aim
+    assert isinstance(make_opponent("ace_adaptive"), AdaptiveAcePilot)
