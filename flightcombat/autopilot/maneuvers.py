@@ -640,6 +640,7 @@ class AdaptiveAcePilot(DownhillAcePilot):
             self._overstress_seen = True
         if self._overstress_seen:
             return super()._expert_aim(view)
+        # The ace's rules alone: the extension's circle timer starts with the switch.
         return AcePilot._expert_aim(self, view)
 
 

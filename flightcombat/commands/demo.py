@@ -8,8 +8,7 @@ fights the shipped behavioural clone of the autopilot (``models/bc_opponent.pt``
 a JSBSim F-16 1v1. The command prints a timeline of the fight and its outcome and writes a
 replay of it: a rerun recording (``demo.rrd``, open it with ``flightcombat replay`` or
 ``rerun``) and a Tacview file (``demo.acmi``). ``--blue`` / ``--red`` take any opponent
-name (``autopilot``,
-``ap_level_turn``, ...) or ``policy:PATH``.
+name (``autopilot``, ``ap_level_turn``, ...) or ``policy:PATH``.
 
 Then the expert of the pipeline, the PID autopilot (``autopilot``), flies against a
 maneuvering opponent (``ap_level_turn``: a sustained 4 g turn), replayed as ``expert.rrd`` /
