@@ -10,7 +10,9 @@ mean time to a kill, the share of time the pilot spends in the study's advantage
 (range 0.1-2 km, AA < 60 deg, ATA < 30 deg), and, when an ``expert`` is given, the mean
 squared error between the pilot's actions and the expert's on the states the pilot visits
 (an expert with a ``track(view)`` method is re-synced to the pilot's flown action before each
-label, so that a PID expert's integrators do not wind up against a flight it never flew).
+label, so that a PID expert's integrators do not wind up against a flight it never flew),
+and the gunnery: the target's health the pilot's gun took per engagement (1 = a kill), the
+same in the drawn ones alone (how close they came), and the rounds fired.
 """
 
 from __future__ import annotations
@@ -59,6 +61,11 @@ class EpisodeRecord:
     pilot_crashed: bool
     advantage_fraction: float
     action_mse: float | None = None
+    #: The target's health the pilot's gun took (health starts at 1; a kill takes it all).
+    damage_dealt: float = 0.0
+    #: The pilot's health the opponent's gun took.
+    damage_taken: float = 0.0
+    rounds_fired: int = 0
 
 
 @dataclass
@@ -79,6 +86,13 @@ class OpponentRow:
     #: How the engagements ended: outcome ("win", "loss", "draw") -> reason -> count, e.g.
     #: a win by the opponent's ``altitude_floor`` is a fight it lost by flying into the deck.
     endings: dict[str, dict[str, int]] = field(default_factory=dict)
+    #: Gunnery, per engagement: the target's health taken by the pilot's gun (1 = all of
+    #: it), the same over the draws alone (None without a draw: how close they came), the
+    #: pilot's health taken by the opponent's gun, and the rounds the pilot fired.
+    mean_damage_dealt: float = 0.0
+    mean_damage_dealt_in_draws: float | None = None
+    mean_damage_taken: float = 0.0
+    mean_rounds_fired: float = 0.0
 
 
 @dataclass
@@ -121,6 +135,13 @@ class EvaluationReport:
                 for outcome, reasons in r.endings.items()
             ]
             lines.append(f"  {r.opponent}: " + "; ".join(parts))
+        lines.append("gunnery, per engagement (health taken, 1 = a kill):")
+        for r in self.rows:
+            in_draws = (f" ({r.mean_damage_dealt_in_draws:.2f} in the draws)"
+                        if r.mean_damage_dealt_in_draws is not None else "")
+            lines.append(f"  {r.opponent}: dealt {r.mean_damage_dealt:.2f}{in_draws},"
+                         f" taken {r.mean_damage_taken:.2f}, {r.mean_rounds_fired:.0f} rounds"
+                         " fired")
         return "\n".join(lines)
 
     @property
@@ -200,6 +221,9 @@ def evaluate_pilot(
                     pilot_crashed=pilot_reason in FAILURE_REASONS,
                     advantage_fraction=stats["advantage"] / steps,
                     action_mse=(stats["sq_err"] / steps) if expert is not None else None,
+                    damage_dealt=1.0 - result.red_health,
+                    damage_taken=1.0 - result.blue_health,
+                    rounds_fired=result.blue_rounds_fired,
                 )
             )
             if progress:
@@ -254,9 +278,18 @@ def _tabulate(records: list[EpisodeRecord], names: list[str]) -> list[OpponentRo
                 else 0.0,
                 action_mse=float(np.mean(mses)) if mses else None,
                 endings=_endings(rs),
+                mean_damage_dealt=_mean([r.damage_dealt for r in rs]),
+                mean_damage_dealt_in_draws=_mean([r.damage_dealt for r in rs
+                                                  if r.outcome == "draw"], None),
+                mean_damage_taken=_mean([r.damage_taken for r in rs]),
+                mean_rounds_fired=_mean([float(r.rounds_fired) for r in rs]),
             )
         )
     return rows
+
+
+def _mean(values: list[float], empty: float | None = 0.0) -> float | None:
+    return float(np.mean(values)) if values else empty
 
 
 _PLURAL = {"win": "wins", "loss": "losses", "draw": "draws"}

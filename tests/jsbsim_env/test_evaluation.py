@@ -66,6 +66,45 @@ def test_endings_count_each_outcome_by_its_reason():
             " draws time_limit 1") in table
 
 
+def test_gunnery_averages_the_health_taken_and_the_draws_alone():
+    def rec(outcome, reason, dealt, taken=0.0, rounds=0):
+        return EpisodeRecord("clone", 0, 0, "neutral", outcome, reason, 180.0, False, 0.0,
+                             damage_dealt=dealt, damage_taken=taken, rounds_fired=rounds)
+
+    records = [rec("win", "killed", 1.0, 0.1, 300), rec("win", "over_g", 0.0),
+               rec("draw", "time_limit", 0.4, 0.3, 100), rec("draw", "time_limit", 0.8, 0.0, 200)]
+    (row,) = _tabulate(records, ["clone"])
+    assert row.mean_damage_dealt == pytest.approx(0.55)  # (1 + 0 + 0.4 + 0.8) / 4
+    assert row.mean_damage_dealt_in_draws == pytest.approx(0.6)  # (0.4 + 0.8) / 2
+    assert row.mean_damage_taken == pytest.approx(0.1)
+    assert row.mean_rounds_fired == pytest.approx(150.0)
+    table = EvaluationReport("p", [row], records).table()
+    assert "  clone: dealt 0.55 (0.60 in the draws), taken 0.10, 150 rounds fired" in table
+    (no_draw,) = _tabulate(records[:2], ["clone"])
+    assert no_draw.mean_damage_dealt_in_draws is None
+    assert "  clone: dealt 0.50, taken 0.05, 150 rounds fired" in EvaluationReport(
+        "p", [no_draw], records[:2]).table()
+
+
+def test_an_evaluation_records_what_the_guns_did():
+    config = DogfightConfig(max_duration_s=60.0)
+    # The expert from behind a target flying straight: shot down by the gun.
+    report = evaluate_pilot(make_opponent("autopilot", config),
+                            {"straight": make_opponent("straight", config)}, 1, seed=3,
+                            starts=("offensive",), config=config)
+    (kill,) = report.episodes
+    assert (kill.outcome, kill.reason) == ("win", "killed")
+    assert kill.damage_dealt == pytest.approx(1.0) and kill.damage_taken == 0.0
+    assert 0 < kill.rounds_fired <= 511  # the f16's magazine
+    # 3 s from 1-5 km apart: out of gun range, nothing fired, nothing taken.
+    report = evaluate_pilot(make_opponent("autopilot", config),
+                            {"straight": make_opponent("straight", config)}, 2, seed=3,
+                            config=DogfightConfig(max_duration_s=3.0))
+    assert all(e.rounds_fired == 0 and e.damage_dealt == 0.0 and e.damage_taken == 0.0
+               for e in report.episodes)
+    assert report.rows[0].mean_damage_dealt_in_draws == 0.0
+
+
 def test_a_different_pilot_disagrees_with_the_expert():
     report = evaluate_pilot(
         LevelTurnOpponent(),
