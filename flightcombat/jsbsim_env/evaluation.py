@@ -272,11 +272,9 @@ def _tabulate(records: list[EpisodeRecord], names: list[str]) -> list[OpponentRo
                 win_rate_ci95=wilson_interval(wins, n),
                 loss_rate_ci95=wilson_interval(losses, n),
                 crash_rate_ci95=wilson_interval(crashes, n),
-                mean_time_to_kill_s=float(np.mean(kills)) if kills else None,
-                advantage_fraction=float(np.mean([r.advantage_fraction for r in rs]))
-                if rs
-                else 0.0,
-                action_mse=float(np.mean(mses)) if mses else None,
+                mean_time_to_kill_s=_mean(kills, None),
+                advantage_fraction=_mean([r.advantage_fraction for r in rs]),
+                action_mse=_mean(mses, None),
                 endings=_endings(rs),
                 mean_damage_dealt=_mean([r.damage_dealt for r in rs]),
                 mean_damage_dealt_in_draws=_mean([r.damage_dealt for r in rs
@@ -289,6 +287,7 @@ def _tabulate(records: list[EpisodeRecord], names: list[str]) -> list[OpponentRo
 
 
 def _mean(values: list[float], empty: float | None = 0.0) -> float | None:
+    """The mean of ``values``, or ``empty`` when there are none."""
     return float(np.mean(values)) if values else empty
 
 
