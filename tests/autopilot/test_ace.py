@@ -109,14 +109,18 @@ def _at_altitudes(view, own_m: float, target_m: float):
                                target=dataclasses.replace(view.target, altitude_m=target_m))
 
 
-def _downhill_and_extend_aims(view):
-    """(mode, aim) of a fresh ``ace_downhill`` and of a fresh ``ace_extend`` on ``view``."""
-    aims = []
-    for pilot in (DownhillAcePilot(), ExtendingAcePilot()):
+def _prepared(view, *pilot_types):
+    """Fresh pilots of ``pilot_types``, reset and with their loops built for ``view``."""
+    pilots = [t() for t in pilot_types]
+    for pilot in pilots:
         pilot.reset(0)
         pilot._prepare(view)
-        aims.append(pilot._expert_aim(view))
-    return aims
+    return pilots
+
+
+def _downhill_and_extend_aims(view):
+    """(mode, aim) of a fresh ``ace_downhill`` and of a fresh ``ace_extend`` on ``view``."""
+    return [p._expert_aim(view) for p in _prepared(view, DownhillAcePilot, ExtendingAcePilot)]
 
 
 def test_ace_downhill_tilts_lead_and_lag_down_by_altitude_only():
@@ -174,10 +178,7 @@ def test_ace_adaptive_is_the_ace_until_the_target_over_stresses():
         return dataclasses.replace(
             view, target=dataclasses.replace(view.target, load_factor_g=load_factor_g))
 
-    adaptive, ace = AdaptiveAcePilot(), AcePilot()
-    for pilot in (adaptive, ace):
-        pilot.reset(0)
-        pilot._prepare(level)
+    adaptive, ace = _prepared(level, AdaptiveAcePilot, AcePilot)
     limit_g = AdaptiveAcePilot.OVERSTRESS_SEEN_G
     ace_aim = ace._expert_aim(level)[1]
     assert adaptive._expert_aim(pulling(level, limit_g))[1] == ace_aim
