@@ -34,6 +34,9 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 | `ace_adaptive`  | the ace, and `ace_downhill` once the target  | the ace's: the expert   |
 |                 | is seen past 8.8 g                           | never sets the switch   |
 |                 | (:class:`AdaptiveAcePilot`)                  | off (300 fights)        |
+| `ace_split_s`   | `ace_adaptive`, faster pitch pointing, and   | the faster-pointing     |
+|                 | after the switch a split-S for the break     | ace's (the switch never |
+|                 | (:class:`SplitSAcePilot`)                    | goes off)               |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
 the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
@@ -288,6 +291,19 @@ class TacticBias:
 #: The pursuit modes whose aim a :class:`TacticBias` tilts.
 BIASED_MODES = ("lead", "lag", "break")
 
+#: The distance of an aim point along the track (only its direction counts).
+_ALONG_TRACK_AIM_DISTANCE_M = 2000.0
+
+
+def along_track(view: SeatView, tilt_rad: float) -> Aim:
+    """An aim along our ground track, tilted up by ``tilt_rad`` (down if negative): an
+    extension's or a dive's, which fly away from the fight and not at the target."""
+    o = view.own
+    ve, vn = o.v_east_mps, o.v_north_mps
+    h = math.hypot(ve, vn) or 1.0
+    d = _ALONG_TRACK_AIM_DISTANCE_M
+    return tilted_up(Aim((d * ve / h, d * vn / h, 0.0), (0.0, 0.0, 0.0)), tilt_rad)
+
 
 class PursuitExpert(AutopilotPilot):
     """The full pursuit expert (see the module table and :class:`PursuitConfig`).
@@ -526,8 +542,6 @@ class ExtendingAcePilot(AcePilot):
     #: then its rules again, which turn it back into a head-on merge (where its kills are).
     EXTEND_S = 18.0
     EXTEND_DIVE_DEG = 10.0
-    #: The distance of the extension's aim point along the track (only its direction counts).
-    _EXTEND_AIM_DISTANCE_M = 2000.0
     #: Since when the circle has lasted, and until when the extension runs (reset per episode).
     _circle_since_s: float | None = None
     _extend_until_s: float | None = None
@@ -540,12 +554,7 @@ class ExtendingAcePilot(AcePilot):
     def _expert_aim(self, view: SeatView) -> tuple[str, Aim]:
         t = view.time_s
         if self._extend_until_s is not None and t < self._extend_until_s:
-            o = view.own
-            ve, vn = o.v_east_mps, o.v_north_mps
-            h = math.hypot(ve, vn) or 1.0
-            d = self._EXTEND_AIM_DISTANCE_M
-            ahead = Aim((d * ve / h, d * vn / h, 0.0), (0.0, 0.0, 0.0))
-            return "extend", tilted_up(ahead, -self.EXTEND_DIVE_DEG * DEG_TO_RAD)
+            return "extend", along_track(view, -self.EXTEND_DIVE_DEG * DEG_TO_RAD)
         g, tg = view.geometry, view.target_geometry
         in_circle = (g.range_m < self.CIRCLE_RANGE_M and g.gun_angle_rad > 0.5 * math.pi
                      and tg.ata_rad < self.CIRCLE_MAX_ATTACKER_ATA_DEG * DEG_TO_RAD)
@@ -644,6 +653,43 @@ class AdaptiveAcePilot(DownhillAcePilot):
         return AcePilot._expert_aim(self, view)
 
 
+class SplitSAcePilot(AdaptiveAcePilot):
+    """``ace_adaptive`` with the nose pointed faster in pitch (``PITCH_POINTING_GAIN_PER_S``,
+    the ace's 2.0 raised to 3.0) and, once the target has been seen past
+    ``OVERSTRESS_SEEN_G``, a split-S in place of the break: threatened above
+    ``SPLIT_S_MIN_ALTITUDE_M`` (an opponent behind us, inside 3 km, its nose on us), the nose
+    goes ``SPLIT_S_DIVE_DEG`` down along our track instead of at the attacker.
+
+    Why: the shipped clone holds full aft stick most of the fight (73 % of its steps on seed
+    block 3) and over-stresses when a full-stick pull meets a high calibrated airspeed,
+    nearly always pulling out of a steep dive (pitch -45 to -80 deg, 220-250 m/s CAS). A
+    chaser that follows a split-S dives that steeply. The expert holds its 7 g and shoots a
+    target diving straight ahead: before the switch the break stays the ace's (a split-S
+    from the first threat took the clone to 519 of 600 on seed blocks 3-8 with the faster
+    pitch pointing, but the expert to 72 / 76 on blocks 3 / 4 where 78 / 76), so against the
+    expert this is the ace with the faster pitch pointing.
+
+    Measured under the main job's tactics weights, against the clone, on seed blocks no
+    evaluation uses: 500 of 600 won on blocks 3-8 where ``ace_adaptive`` 469, and 238 of 300
+    on blocks 9-11 where 229 (README "A split-S for an opponent that over-stresses").
+    """
+
+    name = "ace_split_s"
+    PITCH_POINTING_GAIN_PER_S = 3.0
+    #: Above this altitude a threatened pilot dives away (below it, the floor is too near
+    #: for its pull-out and the chaser's: the ace's break).
+    SPLIT_S_MIN_ALTITUDE_M = 2500.0
+    #: The dive's flight-path aim below the horizon.
+    SPLIT_S_DIVE_DEG = 60.0
+
+    def _expert_aim(self, view: SeatView) -> tuple[str, Aim]:
+        mode, aim = super()._expert_aim(view)
+        if (mode == "break" and self._overstress_seen
+                and view.own.altitude_m > self.SPLIT_S_MIN_ALTITUDE_M):
+            return "break", along_track(view, -self.SPLIT_S_DIVE_DEG * DEG_TO_RAD)
+        return mode, aim
+
+
 #: The maneuver library by opponent name (``flightcombat.envs.OPPONENTS`` registers them).
 MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ap_straight": StraightPilot,
@@ -655,6 +701,7 @@ MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ace_extend": ExtendingAcePilot,
     "ace_downhill": DownhillAcePilot,
     "ace_adaptive": AdaptiveAcePilot,
+    "ace_split_s": SplitSAcePilot,
 }
 
 __all__ = [
@@ -669,6 +716,7 @@ __all__ = [
     "ClimbPilot",
     "LevelTurnPilot",
     "PursuitExpert",
+    "SplitSAcePilot",
     "StraightPilot",
     "closure_schedule_mps",
 ]

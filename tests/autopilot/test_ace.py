@@ -12,6 +12,7 @@ from flightcombat.autopilot.maneuvers import (
     DownhillAcePilot,
     ExtendingAcePilot,
     PursuitExpert,
+    SplitSAcePilot,
 )
 from flightcombat.envs import make_opponent
 from flightcombat.jsbsim_env.engagement import DogfightConfig, Engagement
@@ -191,3 +192,39 @@ def test_ace_adaptive_is_the_ace_until_the_target_over_stresses():
     adaptive.reset(0)
     assert adaptive._expert_aim(level)[1] == ace_aim
     assert isinstance(make_opponent("ace_adaptive"), AdaptiveAcePilot)
+
+
+def test_ace_split_s_dives_away_from_a_threat_only_after_the_switch_and_high_up():
+    """Threatened (a defensive start: the opponent close behind, its nose on us), the break's aim
+    (the attacker) until the target is seen over-stressing; from then on, above
+    ``SPLIT_S_MIN_ALTITUDE_M``, an aim along our track ``SPLIT_S_DIVE_DEG`` down; below it,
+    the break again. Its pitch pointing gain is its own, the rest of its config the ace's."""
+    eng = Engagement(DogfightConfig())
+    eng.reset(np.random.default_rng(10_005), kind="defensive")  # 1.8 km behind us
+    high = _at_altitudes(eng.views[0], 5_000.0, 5_000.0)
+    low = _at_altitudes(eng.views[0], 2_000.0, 2_000.0)
+    over_stressing = dataclasses.replace(high, target=dataclasses.replace(
+        high.target, load_factor_g=SplitSAcePilot.OVERSTRESS_SEEN_G + 0.1))
+
+    split_s, ace = _prepared(high, SplitSAcePilot, AcePilot)
+    ace_mode, ace_aim = ace._expert_aim(high)
+    assert ace_mode == "break"  # the start is a threat
+    assert split_s._expert_aim(high) == ("break", ace_aim)
+    mode, aim = split_s._expert_aim(over_stressing)
+    assert mode == "break"
+    assert math.isclose(_elevation_deg(aim), -SplitSAcePilot.SPLIT_S_DIVE_DEG, abs_tol=1e-6)
+    own = high.own
+    track_deg = math.degrees(math.atan2(own.v_east_mps, own.v_north_mps))
+    aim_deg = math.degrees(math.atan2(aim.rel_position_m[0], aim.rel_position_m[1]))
+    assert math.isclose(aim_deg, track_deg, abs_tol=1e-6)
+    # Low down (the latch stays set) the break is the ace's again.
+    assert split_s._expert_aim(low) == ace._expert_aim(low)
+
+    base = autopilot_config(load_profile("f16"))
+    config, ace_config = SplitSAcePilot().configure(base), AcePilot().configure(base)
+    assert config.guidance.pitch_pointing_gain_per_s == 3.0 > (
+        ace_config.guidance.pitch_pointing_gain_per_s)
+    assert dataclasses.replace(config.guidance, pitch_pointing_gain_per_s=(
+        ace_config.guidance.pitch_pointing_gain_per_s)) == ace_config.guidance
+    assert config.pursuit == ace_config.pursuit and config.inner == ace_config.inner
+    assert isinstance(make_opponent("ace_split_s"), SplitSAcePilot)
