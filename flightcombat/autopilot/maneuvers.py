@@ -662,8 +662,9 @@ class SplitSAcePilot(AdaptiveAcePilot):
 
     Why: the shipped clone holds full aft stick most of the fight (73 % of its steps on seed
     block 3) and over-stresses when a full-stick pull meets a high calibrated airspeed,
-    nearly always pulling out of a steep dive (pitch -45 to -80 deg, 220-250 m/s CAS). A
-    chaser that follows a split-S dives that steeply. The expert holds its 7 g and shoots a
+    nearly always pulling out of a steep dive (53 of its 58 over-g's there with the nose
+    more than 30 deg low in the last 3 s; a median 229 m/s CAS). A chaser that follows a
+    split-S dives that steeply. The expert holds its 7 g and shoots a
     target diving straight ahead: before the switch the break stays the ace's (a split-S
     from the first threat took the clone to 519 of 600 on seed blocks 3-8 with the faster
     pitch pointing, but the expert to 72 / 76 on blocks 3 / 4 where 78 / 76), so against the
@@ -671,7 +672,9 @@ class SplitSAcePilot(AdaptiveAcePilot):
 
     Measured under the main job's tactics weights, against the clone, on seed blocks no
     evaluation uses: 500 of 600 won on blocks 3-8 where ``ace_adaptive`` 469, and 238 of 300
-    on blocks 9-11 where 229 (README "A split-S for an opponent that over-stresses").
+    on blocks 9-11 where 229; then on the evaluation's blocks 0-2, 234 of 300 where 232, and
+    243 of 300 against the expert where 242 (README "A split-S for an opponent that
+    over-stresses").
     """
 
     name = "ace_split_s"
