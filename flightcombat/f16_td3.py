@@ -132,19 +132,45 @@ def policy_metadata(config: DogfightConfig,
     return meta
 
 
-def load_init_policy(path: str | Path, config: DogfightConfig) -> Any:
-    """The policy that starts the actor, checked against the env's observation preset.
+def load_init_policy(
+    path: str | Path, config: DogfightConfig, layer: ResidualConfig | TacticsConfig | None = None
+) -> Any:
+    """The policy that starts the actor, checked against the env's observation preset and
+    the run's layer.
 
-    Shapes, hidden sizes and normalisation are checked by the trainer against ``[td3]``.
+    A ``[tactics]`` run starts only from a tactics policy whose knobs (hold and scales) are
+    the run's: an offset means what its scale makes of it. Its ``base`` may differ, which is
+    how a policy learned on one pursuit pilot goes on learning on another. A stick policy
+    cannot start a tactics run, nor a tactics policy a stick run. Shapes, hidden sizes and
+    normalisation are checked by the trainer against ``[td3]``.
     """
     from flightcombat.jsbsim_env.observations import check_observation_metadata
+    from flightcombat.residual import TACTICS_KEY
     from flightcombat.td3 import PolicyFileError, load_policy
 
     policy = load_policy(path)
+    where = f"[init] policy {path}"
     try:
-        check_observation_metadata(policy.metadata, config.observation, f"[init] policy {path}")
+        check_observation_metadata(policy.metadata, config.observation, where)
     except ValueError as exc:
         raise PolicyFileError(str(exc)) from exc
+    theirs = policy.metadata.get(TACTICS_KEY)
+    if isinstance(layer, TacticsConfig):
+        if not isinstance(theirs, Mapping):
+            raise PolicyFileError(
+                f"{where} flies sticks, a [tactics] learner chooses tactic offsets: start from"
+                " a tactics policy (metadata 'tactics') or drop [init]")
+        mine = {k: v for k, v in layer.to_dict().items() if k != "base"}
+        differ = sorted(k for k in mine if theirs.get(k) != mine[k])
+        if differ:
+            raise PolicyFileError(
+                f"{where} was trained with other tactics knobs: "
+                + ", ".join(f"{k} {theirs.get(k)!r} (this run's {mine[k]!r})" for k in differ)
+                + "; set [tactics] to the policy's, or start from nothing")
+    elif theirs is not None:
+        raise PolicyFileError(
+            f"{where} chooses tactic offsets, this run's learner flies sticks: add its"
+            " [tactics] table or start from another policy")
     return policy
 
 
@@ -332,9 +358,6 @@ def setup_from_doc(
                 f" positions, the {table} learner's actions are offsets on the base pilot's;"
                 " drop [demos] (the base pilot is the expert)"
             )
-        if setup.init.policy and table == "tactics":
-            raise ConfigError("[init] policy cannot start a [tactics] run: policies fly sticks,"
-                              " a tactics learner chooses offsets; drop [init]")
         if setup.td3.actor_init == "default" and not setup.init.policy:
             setup.td3 = dataclasses.replace(setup.td3, actor_init="zero_output")
     if setup.train.validation_every_episodes == 0:
@@ -355,7 +378,8 @@ def train_f16(
     curriculum = OpponentCurriculum(setup.curriculum, setup.env_config, run_dir)
     init_policy = None
     if setup.init.policy and not resume:
-        load_init_policy(setup.init.policy, setup.env_config)  # the preset, before anything
+        # the preset and the layer, before anything
+        load_init_policy(setup.init.policy, setup.env_config, setup.residual)
         init_policy = setup.init.policy  # the trainer checks shapes, naming the file
     demos = None
     if setup.demos.path:

@@ -120,7 +120,6 @@ def test_the_wrapper_holds_a_tactic_and_shows_the_base_mode():
         ({"tactics": {"hold": 3}}, "hold"),
         ({"tactics": {}, "residual": {}}, r"\[residual\] and \[tactics\] cannot both"),
         ({"tactics": {}, "demos": {"path": "demos.npz"}}, r"\[demos\] cannot seed a \[tactics\]"),
-        ({"tactics": {}, "init": {"policy": "models/bc_opponent.pt"}}, r"\[init\] policy cannot"),
     ],
 )
 def test_bad_tactics_tables_name_what_is_wrong(table, match):
@@ -160,6 +159,46 @@ def test_a_tactics_run_starts_as_the_ace_and_its_policies_carry_the_tactics(tmp_
     policy = load_policy(train_f16(setup, tmp_path / "run").policy_path)
     assert policy.metadata[TACTICS_KEY] == TACTICS.to_dict()
     assert (policy.obs_dim, policy.act_dim) == (N_OBS + len(MODE_FIELDS), 4)
+
+
+def test_a_tactics_run_goes_on_from_a_tactics_policy_on_another_base(tmp_path):
+    start = [0.3, -0.2, 0.1, 0.5]
+    init = constant_tactics_policy(tmp_path / "init.pt", start)
+    doc = {
+        "env": {"max_duration_s": 3.0, "observation": "gunnery"},
+        "init": {"policy": str(init)},
+        "tactics": {"base": "ace_adaptive", "hold_steps": 5},
+        "curriculum": {"stages": ["straight"], "advance_win_rate": 0.5},
+        # The actor waits for the critic, so the saved policy is still the init policy.
+        "td3": {"hidden_sizes": [8], "batch_size": 8, "buffer_size": 500, "warmup": 0,
+                "warmup_unit": "steps", "actor_warmup_updates": 1000},
+        "train": {"total_steps": 12, "validation_every_episodes": 1, "validation_episodes": 1,
+                  "log_every_steps": 6, "checkpoint_every_steps": 6, "progress": False},
+    }
+    setup = setup_from_doc(doc)
+    assert setup.td3.actor_init == "default"  # the init policy's weights, not a zero layer
+    policy = load_policy(train_f16(setup, tmp_path / "run").policy_path)
+    assert policy.metadata[TACTICS_KEY]["base"] == "ace_adaptive"
+    chosen = policy(np.zeros(N_OBS + len(MODE_FIELDS), dtype=np.float32))
+    assert np.allclose(chosen, start, atol=1e-5)
+
+
+def test_an_init_policy_of_the_other_layer_or_other_knobs_is_refused(tmp_path):
+    from flightcombat.f16_td3 import load_init_policy
+    from flightcombat.td3 import PolicyFileError
+
+    tactics = constant_tactics_policy(tmp_path / "t.pt", [0, 0, 0, 0])
+    other_scale = TacticsConfig(base="ace", hold_steps=5, climb_deg=20.0)
+    with pytest.raises(PolicyFileError, match=r"t\.pt was trained with other tactics knobs:"
+                       r" climb_deg 40\.0 \(this run's 20\.0\)"):
+        load_init_policy(tactics, CONFIG, other_scale)
+    with pytest.raises(PolicyFileError, match="chooses tactic offsets, this run's learner flies"):
+        load_init_policy(tactics, CONFIG, None)
+    sticks = save_policy(tmp_path / "sticks.pt", Actor(N_OBS, 5, (8,)), None,
+                         policy_metadata(CONFIG))
+    with pytest.raises(PolicyFileError, match=r"sticks\.pt flies sticks, a \[tactics\]"):
+        load_init_policy(sticks, CONFIG, TACTICS)
+    assert load_init_policy(tactics, CONFIG, TacticsConfig(base="ace_split_s", hold_steps=5))
 
 
 def test_the_train_command_accepts_every_table_the_f16_trainer_reads():
