@@ -9,7 +9,8 @@ Config (see ``configs/f16_vs_bc.toml``)::
 
     trainer = "f16_td3"
     [env]          # flightcombat.jsbsim_env.engagement.DogfightConfig (observation preset, ...)
-    [init]         # policy = "models/bc_opponent.pt": the actor starts as this policy
+    [init]         # policy = "models/bc_opponent.pt": the actor starts as this policy (a
+                   # [tactics] run: a tactics policy with the run's knobs, any base)
     [demos]        # path = "demos.npz" (flightcombat demos): expert transitions in every batch
     [curriculum]   # flightcombat.curriculum.CurriculumConfig (stages, advance_win_rate, ...)
     [protection]   # optional: the learner flies behind envelope protection (g limiter,

@@ -232,3 +232,15 @@ def test_the_tactics_configs_differ_only_in_the_protection():
     assert protected.protection is not None and bare.protection is None
     for field in ("residual", "td3", "train", "curriculum", "env_config", "init", "demos"):
         assert getattr(bare, field) == getattr(protected, field), field
+
+
+def test_the_split_s_config_goes_on_from_the_main_jobs_policy(monkeypatch):
+    from flightcombat.f16_td3 import load_init_policy
+
+    repo = Path(__file__).resolve().parents[2]
+    setup = setup_from_doc(load_toml(repo / "configs" / "f16_vs_bc_tactics_split_s.toml"))
+    monkeypatch.chdir(repo)  # its paths are relative to the repository
+    policy = load_init_policy(setup.init.policy, setup.env_config, setup.residual)
+    assert setup.residual.base == policy.metadata[TACTICS_KEY]["base"] == "ace_split_s"
+    assert setup.td3.freeze_obs_normaliser and setup.td3.actor_init == "default"
+    assert setup.curriculum.stages[-1] == "policy:models/bc_opponent.pt"
