@@ -91,6 +91,13 @@ class F16DogfightEnv(gym.Env):
     | 33-34 | target elevation, azimuth off the nose (clipped at 20 deg) / 2 deg | rad | [-10, 10] |
     | 35-36 | line-of-sight rate about body pitch, yaw axes / 0.1 rad/s | rad/s | [-10, 10] |
 
+    ``energy``: the 37 fields of ``gunnery``, then the target's energy state:
+
+    | index | field               | unit     | observation range |
+    |-------|---------------------|----------|-------------------|
+    | 37    | target calibrated airspeed / 500 m/s | m/s | [0, 3]  |
+    | 38    | target load factor / 9 g | g   | [-3.333, 3.333]   |
+
     ``paper`` (the study's 3D state): own and opponent roll, pitch, heading; own and
     opponent horizontal and vertical speed; own ammunition; own and opponent positions.
     ``observations.describe_preset(name)`` prints any table in full. A saved-policy opponent

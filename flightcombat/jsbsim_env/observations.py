@@ -12,6 +12,8 @@ Presets:
   flown (what a memoryless clone of the autopilot needs; see :data:`EXTENDED`).
 - ``gunnery``: ``extended`` plus the target's place off the nose at the gun's scale and the
   line of sight's rotation rate (what gun tracking acts on; see :data:`GUNNERY`).
+- ``energy``: ``gunnery`` plus the target's calibrated airspeed and load factor (what an
+  over-stressing opponent's failures follow; see :data:`ENERGY`).
 - ``paper``: the study's 3D state: own and opponent Euler angles, horizontal and vertical
   speeds, ammunition, and both positions in the arena frame.
 
@@ -291,8 +293,22 @@ GUNNERY: tuple[Field, ...] = EXTENDED + (
           _los_rate(2)),
 )
 
+#: ``gunnery`` plus the target's energy: its calibrated airspeed and load factor. Why: an
+#: opponent that pulls full aft stick fails mostly by over-stressing, when such a pull meets
+#: a high calibrated airspeed (against the shipped clone, a clone above 220 m/s CAS failed
+#: within 10 s 18-44 % of the time, one at 160-200 m/s 5 %), and neither is in ``gunnery``:
+#: closure and aspect give the target's speed only together with the geometry, its load
+#: factor not at all.
+ENERGY: tuple[Field, ...] = GUNNERY + (
+    Field("target_calibrated_airspeed", "m/s", 0.0, _S, SPEED_SCALE_MPS,
+          lambda v: v.target.calibrated_airspeed_mps),
+    Field("target_load_factor", "g", -MAX_LOAD_FACTOR_G, MAX_LOAD_FACTOR_G, LOAD_FACTOR_SCALE_G,
+          lambda v: v.target.load_factor_g),
+)
+
 PRESETS: dict[str, tuple[Field, ...]] = {
-    "egocentric": EGOCENTRIC, "extended": EXTENDED, "gunnery": GUNNERY, "paper": PAPER}
+    "egocentric": EGOCENTRIC, "extended": EXTENDED, "gunnery": GUNNERY, "energy": ENERGY,
+    "paper": PAPER}
 
 
 def get_preset(name: str) -> tuple[Field, ...]:

@@ -14,6 +14,10 @@ the step's :class:`Outcome` from this seat's point of view.
 | `altitude`  | off     | ``-scale * (1 - h / safe_altitude)`` below ``safe_altitude_m``     |
 | `damage`    | off     | ``dealt * (target health lost this step) + taken * (own health    |
 |             |         | lost)``: the gun's hits as they land, a kill paid by the round     |
+| `target_energy` | off | potential-based shaping ``gamma * phi(s') - phi(s)`` with          |
+|             |         | ``phi`` = the target's calibrated airspeed, 0 at ``low_cas_mps``,  |
+|             |         | 1 from ``high_cas_mps`` (an over-stressing opponent's failures     |
+|             |         | follow it), times ``scale``                                       |
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from flightcombat.config import check_range
+from flightcombat.config import ConfigError, check_range
 from flightcombat.jsbsim_env.seat import SeatView
 from flightcombat.jsbsim_env.units import DEG_TO_RAD
 
@@ -193,15 +197,61 @@ class DamageReward:
 
 
 @dataclass
+class TargetEnergyConfig:
+    """The potential rises linearly from 0 at ``low_cas_mps`` to 1 at ``high_cas_mps``.
+
+    Why: a full-aft-stick opponent (the shipped clone) fails mostly by over-stressing, when
+    its pull meets a high calibrated airspeed; a fight that makes it fast is a fight it is
+    close to losing long before the +100 of the event. Potential-based, so the optimal policy
+    is the one without it (Ng et al. 1999); ``gamma`` must be the discount per env step.
+    """
+
+    enabled: bool = False
+    scale: float = 30.0
+    low_cas_mps: float = 180.0
+    high_cas_mps: float = 240.0
+    gamma: float = 0.99
+
+
+class TargetEnergyShaping:
+    def __init__(self, cfg: TargetEnergyConfig) -> None:
+        self.cfg = cfg
+        self._phi = 0.0
+
+    def potential(self, view: SeatView) -> float:
+        c = self.cfg
+        x = (view.target.calibrated_airspeed_mps - c.low_cas_mps) / (c.high_cas_mps - c.low_cas_mps)
+        return min(max(x, 0.0), 1.0)
+
+    def reset(self, view: SeatView) -> None:
+        self._phi = self.potential(view)
+
+    def __call__(self, view: SeatView, outcome: SeatOutcome) -> float:
+        phi = 0.0 if outcome.done else self.potential(view)  # terminal potential is 0
+        r = self.cfg.gamma * phi - self._phi
+        self._phi = phi
+        return self.cfg.scale * r
+
+
+@dataclass
 class RewardConfig:
     advantage: AdvantageConfig = field(default_factory=AdvantageConfig)
     events: EventsConfig = field(default_factory=EventsConfig)
     posture: PostureConfig = field(default_factory=PostureConfig)
     altitude: AltitudeConfig = field(default_factory=AltitudeConfig)
     damage: DamageConfig = field(default_factory=DamageConfig)
+    target_energy: TargetEnergyConfig = field(default_factory=TargetEnergyConfig)
 
     def __post_init__(self) -> None:
         check_range("reward.posture.gamma", self.posture.gamma, 0.0, 1.0)
+        e = self.target_energy
+        check_range("reward.target_energy.gamma", e.gamma, 0.0, 1.0)
+        check_range("reward.target_energy.low_cas_mps", e.low_cas_mps, 0.0, 1000.0)
+        if not e.high_cas_mps > e.low_cas_mps:
+            raise ConfigError(
+                f"reward.target_energy.high_cas_mps ({e.high_cas_mps}) must be above"
+                f" low_cas_mps ({e.low_cas_mps}): the potential rises between them"
+            )
         check_range(
             "reward.altitude.safe_altitude_m",
             self.altitude.safe_altitude_m,
@@ -223,4 +273,6 @@ def build_reward_terms(cfg: RewardConfig) -> list[RewardTerm]:
         terms.append(AltitudeSafety(cfg.altitude))
     if cfg.damage.enabled:
         terms.append(DamageReward(cfg.damage))
+    if cfg.target_energy.enabled:
+        terms.append(TargetEnergyShaping(cfg.target_energy))
     return terms

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from flightcombat.jsbsim_env.dogfight import F16DogfightEnv
-from flightcombat.jsbsim_env.engagement import Engagement
+from flightcombat.jsbsim_env.engagement import DogfightConfig, Engagement
 from flightcombat.jsbsim_env.observations import (
     BORESIGHT_SCALE_RAD,
     EXTENDED,
@@ -86,3 +86,21 @@ def test_los_rate_is_how_fast_the_line_of_sight_turns():
             assert turned == pytest.approx(rate * eng.decision_dt_s, rel=0.05)
             checked += 1
     assert checked > 10
+
+
+def test_energy_extends_gunnery_with_the_targets_airspeed_and_load_factor():
+    from flightcombat.jsbsim_env.observations import ENERGY, LOAD_FACTOR_SCALE_G, SPEED_SCALE_MPS
+
+    assert [f.name for f in ENERGY[: len(GUNNERY)]] == NAMES
+    from flightcombat.envs import make_opponent
+
+    config = DogfightConfig(observation="energy")
+    env = F16DogfightEnv(config, opponent=make_opponent("level_turn", config))
+    obs, _ = env.reset(seed=4)
+    for _ in range(60):  # the level turn loads the target up
+        obs, *_ = env.step(np.array([0.5, -1.0, 0.0, 0.0, 0.0], dtype=np.float32))
+    target = env.engagement.fighters[1].sim.state
+    assert target.load_factor_g > 1.5
+    assert obs[len(GUNNERY)] == pytest.approx(target.calibrated_airspeed_mps / SPEED_SCALE_MPS)
+    assert obs[len(GUNNERY) + 1] == pytest.approx(target.load_factor_g / LOAD_FACTOR_SCALE_G)
+    assert env.observation_space.contains(obs)
