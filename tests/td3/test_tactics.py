@@ -244,3 +244,21 @@ def test_the_split_s_config_goes_on_from_the_main_jobs_policy(monkeypatch):
     assert setup.residual.base == policy.metadata[TACTICS_KEY]["base"] == "ace_split_s"
     assert setup.td3.freeze_obs_normaliser and setup.td3.actor_init == "default"
     assert setup.curriculum.stages[-1] == "policy:models/bc_opponent.pt"
+
+
+@pytest.mark.parametrize(
+    ("name", "preset", "advantage", "energy"),
+    [("f16_vs_bc_tactics_energy", "energy", True, True),
+     ("f16_vs_bc_tactics_energy_outcomes", "energy", False, True),
+     ("f16_vs_bc_tactics_outcomes", "gunnery", False, False)],
+)
+def test_the_outcome_and_energy_configs_load_as_described(name, preset, advantage, energy):
+    repo = Path(__file__).resolve().parents[2]
+    setup = setup_from_doc(load_toml(repo / "configs" / f"{name}.toml"))
+    reward = setup.env_config.reward
+    assert setup.env_config.observation == preset and setup.residual.base == "ace_split_s"
+    assert reward.advantage.enabled is advantage and reward.target_energy.enabled is energy
+    assert reward.events.target_failure == 100.0 and reward.damage.enabled
+    if energy:  # the learner's 0.99 per 1 s step, per 0.1 s env step
+        assert reward.target_energy.gamma == pytest.approx(
+            0.99 ** (setup.residual.hold_steps ** -1), abs=1e-4)
