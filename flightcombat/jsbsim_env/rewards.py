@@ -23,6 +23,7 @@ the step's :class:`Outcome` from this seat's point of view.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -130,23 +131,32 @@ class PostureConfig:
     gamma: float = 0.99
 
 
-class PostureShaping:
-    def __init__(self, cfg: PostureConfig) -> None:
+class PotentialShaping(ABC):
+    """``scale * (gamma * phi(s') - phi(s))`` for a subclass's ``potential``, with the
+    terminal potential 0 so that an episode's shaping telescopes to ``-scale * phi(s0)``
+    (Ng et al. 1999). ``cfg`` carries ``scale`` and ``gamma``."""
+
+    def __init__(self, cfg: PostureConfig | TargetEnergyConfig) -> None:
         self.cfg = cfg
         self._phi = 0.0
 
-    @staticmethod
-    def potential(view: SeatView) -> float:
-        return -(view.geometry.aa_rad + view.geometry.ata_rad) / math.pi
+    @abstractmethod
+    def potential(self, view: SeatView) -> float:
+        """phi(s): the shaping term's own potential."""
 
     def reset(self, view: SeatView) -> None:
         self._phi = self.potential(view)
 
     def __call__(self, view: SeatView, outcome: SeatOutcome) -> float:
-        phi = 0.0 if outcome.done else self.potential(view)  # terminal potential is 0
+        phi = 0.0 if outcome.done else self.potential(view)
         r = self.cfg.gamma * phi - self._phi
         self._phi = phi
         return self.cfg.scale * r
+
+
+class PostureShaping(PotentialShaping):
+    def potential(self, view: SeatView) -> float:
+        return -(view.geometry.aa_rad + view.geometry.ata_rad) / math.pi
 
 
 @dataclass
@@ -213,24 +223,11 @@ class TargetEnergyConfig:
     gamma: float = 0.99
 
 
-class TargetEnergyShaping:
-    def __init__(self, cfg: TargetEnergyConfig) -> None:
-        self.cfg = cfg
-        self._phi = 0.0
-
+class TargetEnergyShaping(PotentialShaping):
     def potential(self, view: SeatView) -> float:
         c = self.cfg
         x = (view.target.calibrated_airspeed_mps - c.low_cas_mps) / (c.high_cas_mps - c.low_cas_mps)
         return min(max(x, 0.0), 1.0)
-
-    def reset(self, view: SeatView) -> None:
-        self._phi = self.potential(view)
-
-    def __call__(self, view: SeatView, outcome: SeatOutcome) -> float:
-        phi = 0.0 if outcome.done else self.potential(view)  # terminal potential is 0
-        r = self.cfg.gamma * phi - self._phi
-        self._phi = phi
-        return self.cfg.scale * r
 
 
 @dataclass
