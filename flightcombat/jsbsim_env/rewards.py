@@ -133,8 +133,9 @@ class PostureConfig:
 
 class PotentialShaping(ABC):
     """``scale * (gamma * phi(s') - phi(s))`` for a subclass's ``potential``, with the
-    terminal potential 0 so that an episode's shaping telescopes to ``-scale * phi(s0)``
-    (Ng et al. 1999). ``cfg`` carries ``scale`` and ``gamma``."""
+    terminal potential 0 so that an episode's discounted shaping telescopes to
+    ``-scale * phi(s0)`` (Ng et al. 1999): it changes no policy's ranking. ``cfg`` carries
+    ``scale`` and ``gamma``."""
 
     def __init__(self, cfg: PostureConfig | TargetEnergyConfig) -> None:
         self.cfg = cfg
