@@ -30,6 +30,8 @@ from flightcombat.td3 import Actor, load_policy, save_policy
 CONFIG = DogfightConfig(max_duration_s=20.0, observation="gunnery")
 TACTICS = TacticsConfig(base="ace", hold_steps=5)
 N_OBS = len(get_preset("gunnery"))
+#: The repository root (the configs and models the tests read).
+REPO = Path(__file__).resolve().parents[2]
 
 
 def constant_tactics_policy(path, tactic, tactics=TACTICS, config=CONFIG):
@@ -226,7 +228,7 @@ def test_eval_and_the_demo_say_the_policy_chooses_the_base_tactics(tmp_path, cap
 
 
 def test_the_tactics_configs_differ_only_in_the_protection():
-    configs = Path(__file__).resolve().parents[2] / "configs"
+    configs = REPO / "configs"
     protected = setup_from_doc(load_toml(configs / "f16_vs_bc_tactics.toml"))
     bare = setup_from_doc(load_toml(configs / "f16_vs_bc_tactics_unprotected.toml"))
     assert protected.protection is not None and bare.protection is None
@@ -237,9 +239,8 @@ def test_the_tactics_configs_differ_only_in_the_protection():
 def test_the_split_s_config_goes_on_from_the_main_jobs_policy(monkeypatch):
     from flightcombat.f16_td3 import load_init_policy
 
-    repo = Path(__file__).resolve().parents[2]
-    setup = setup_from_doc(load_toml(repo / "configs" / "f16_vs_bc_tactics_split_s.toml"))
-    monkeypatch.chdir(repo)  # its paths are relative to the repository
+    setup = setup_from_doc(load_toml(REPO / "configs" / "f16_vs_bc_tactics_split_s.toml"))
+    monkeypatch.chdir(REPO)  # its paths are relative to the repository
     policy = load_init_policy(setup.init.policy, setup.env_config, setup.residual)
     assert setup.residual.base == policy.metadata[TACTICS_KEY]["base"] == "ace_split_s"
     assert setup.td3.freeze_obs_normaliser and setup.td3.actor_init == "default"
@@ -253,8 +254,7 @@ def test_the_split_s_config_goes_on_from_the_main_jobs_policy(monkeypatch):
      ("f16_vs_bc_tactics_outcomes", "gunnery", False, False)],
 )
 def test_the_outcome_and_energy_configs_load_as_described(name, preset, advantage, energy):
-    repo = Path(__file__).resolve().parents[2]
-    setup = setup_from_doc(load_toml(repo / "configs" / f"{name}.toml"))
+    setup = setup_from_doc(load_toml(REPO / "configs" / f"{name}.toml"))
     reward = setup.env_config.reward
     assert setup.env_config.observation == preset and setup.residual.base == "ace_split_s"
     assert reward.advantage.enabled is advantage and reward.target_energy.enabled is energy
