@@ -11,7 +11,7 @@ The evaluation is chosen by env family (:data:`EVALUATORS`, keyed by env id):
   unless ``--env-kwargs`` sets it);
 * Dubins dogfight: win / loss / draw rates against ``--opponent`` (default pure pursuit);
 * F-16 dogfight: per opponent of ``--opponents`` a table of wins, losses, draws and crashes
-  with 95% Wilson intervals and the mean time to kill
+  with 95% Wilson intervals, the mean time to kill and the wins decided by each minute
   (:func:`flightcombat.jsbsim_env.evaluation.evaluate_pilot`), from start geometries cycling
   offensive, neutral, defensive, head-on, in the standard 180 s engagements (a shorter
   ``max_duration_s`` the run trained with is dropped unless ``--env-kwargs`` sets it);

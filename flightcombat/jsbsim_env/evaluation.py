@@ -93,6 +93,14 @@ class OpponentRow:
     mean_damage_dealt_in_draws: float | None = None
     mean_damage_taken: float = 0.0
     mean_rounds_fired: float = 0.0
+    #: The wins decided by each mark of the clock, every ``WIN_CLOCK_STEP_S`` up to the
+    #: evaluation's longest engagement (seconds as a string -> wins): how the win rate depends on
+    #: the time limit (the undecided fights of a 180 s evaluation are not all stuck ones).
+    wins_by_time_s: dict[str, int] = field(default_factory=dict)
+
+
+#: The spacing of the marks of :attr:`OpponentRow.wins_by_time_s`.
+WIN_CLOCK_STEP_S = 60
 
 
 @dataclass
@@ -142,6 +150,10 @@ class EvaluationReport:
             lines.append(f"  {r.opponent}: dealt {r.mean_damage_dealt:.2f}{in_draws},"
                          f" taken {r.mean_damage_taken:.2f}, {r.mean_rounds_fired:.0f} rounds"
                          " fired")
+        lines.append("wins decided by each minute of the clock:")
+        for r in self.rows:
+            lines.append(f"  {r.opponent}: " + ", ".join(
+                f"{mark} s {wins}" for mark, wins in r.wins_by_time_s.items()))
         return "\n".join(lines)
 
     @property
@@ -252,6 +264,7 @@ class _ErrorTracking:
 
 def _tabulate(records: list[EpisodeRecord], names: list[str]) -> list[OpponentRow]:
     rows = []
+    longest_s = max((r.duration_s for r in records), default=0.0)
     for name in names:
         rs = [r for r in records if r.opponent == name]
         n = len(rs)
@@ -281,6 +294,7 @@ def _tabulate(records: list[EpisodeRecord], names: list[str]) -> list[OpponentRo
                                                   if r.outcome == "draw"], None),
                 mean_damage_taken=_mean([r.damage_taken for r in rs]),
                 mean_rounds_fired=_mean([float(r.rounds_fired) for r in rs]),
+                wins_by_time_s=_wins_by_time(rs, longest_s),
             )
         )
     return rows
@@ -292,6 +306,17 @@ def _mean(values: list[float], empty: float | None = 0.0) -> float | None:
 
 
 _PLURAL = {"win": "wins", "loss": "losses", "draw": "draws"}
+
+
+def _wins_by_time(records: list[EpisodeRecord], longest_s: float) -> dict[str, int]:
+    """Wins decided by each ``WIN_CLOCK_STEP_S`` mark, up to ``longest_s`` (the longest
+    engagement of the evaluation, so every opponent's marks are the same)."""
+    if not records:
+        return {}
+    marks = range(WIN_CLOCK_STEP_S, int(math.ceil(longest_s / WIN_CLOCK_STEP_S - 1e-9))
+                  * WIN_CLOCK_STEP_S + 1, WIN_CLOCK_STEP_S)
+    wins = [r.duration_s for r in records if r.outcome == "win"]
+    return {str(m): sum(t <= m for t in wins) for m in marks}
 
 
 def _endings(records: list[EpisodeRecord]) -> dict[str, dict[str, int]]:

@@ -86,6 +86,28 @@ def test_gunnery_averages_the_health_taken_and_the_draws_alone():
         "p", [no_draw], records[:2]).table()
 
 
+def test_wins_by_the_clock_count_the_wins_decided_by_each_mark():
+    def rec(outcome, duration_s):
+        return EpisodeRecord("clone", 0, 0, "neutral", outcome, "over_g", duration_s, False, 0.0)
+
+    records = [rec("win", 12.5), rec("win", 60.0), rec("win", 60.1), rec("loss", 30.0),
+               rec("win", 179.9), rec("draw", 180.0)]
+    (row,) = _tabulate(records, ["clone"])
+    # Marks every 60 s up to the longest fight; a win at the mark counts; losses never do.
+    assert row.wins_by_time_s == {"60": 2, "120": 3, "180": 4}
+    assert row.wins_by_time_s["180"] == row.wins
+    table = EvaluationReport("p", [row], records).table()
+    assert "  clone: 60 s 2, 120 s 3, 180 s 4" in table and "each minute of the clock:" in table
+    # Fights flown longer get more marks; the first three are the same fights' counts.
+    (longer,) = _tabulate(records + [rec("win", 250.0), rec("draw", 300.0)], ["clone"])
+    assert longer.wins_by_time_s == {"60": 2, "120": 3, "180": 4, "240": 4, "300": 5}
+    assert _tabulate([], ["clone"])[0].wins_by_time_s == {}
+    # Every opponent gets the evaluation's marks, also one whose fights all ended early.
+    early = [dataclasses.replace(rec("win", 40.0), opponent="straight")]
+    rows = _tabulate(records + early, ["clone", "straight"])
+    assert rows[1].wins_by_time_s == {"60": 1, "120": 1, "180": 1}
+
+
 def test_an_evaluation_records_what_the_guns_did():
     config = DogfightConfig(max_duration_s=60.0)
     # The expert from behind a target flying straight: shot down by the gun.
