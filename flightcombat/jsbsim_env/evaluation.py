@@ -313,8 +313,9 @@ def _wins_by_time(records: list[EpisodeRecord], longest_s: float) -> dict[str, i
     engagement of the evaluation, so every opponent's marks are the same)."""
     if not records:
         return {}
-    marks = range(WIN_CLOCK_STEP_S, int(math.ceil(longest_s / WIN_CLOCK_STEP_S - 1e-9))
-                  * WIN_CLOCK_STEP_S + 1, WIN_CLOCK_STEP_S)
+    # The tolerance keeps a fight that ends on a mark (180.0 s) from opening one more.
+    n_marks = math.ceil(longest_s / WIN_CLOCK_STEP_S - 1e-9)
+    marks = [WIN_CLOCK_STEP_S * k for k in range(1, n_marks + 1)]
     wins = [r.duration_s for r in records if r.outcome == "win"]
     return {str(m): sum(t <= m for t in wins) for m in marks}
 
