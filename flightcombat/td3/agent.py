@@ -204,6 +204,11 @@ class TD3Agent:
             self.device
         )
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        #: The actor before its first update, where ``action_l2_anchor = "start"`` pulls it
+        #: (refreshed by :meth:`load_actor`); ``None`` otherwise.
+        self.actor_anchor: Actor | None = None
+        if cfg.action_l2_anchor == "start":
+            self.actor_anchor = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         # Each network's parameters become views of one flat buffer: Adam and the Polyak
         # step are then one loop each (the modules and their state_dicts see no difference).
@@ -440,7 +445,12 @@ class TD3Agent:
                 actor_loss = -q_pi.mean() + bc_weight * bc_loss
             metrics["bc_loss"] = bc_loss.detach()
         if cfg.action_l2 > 0.0:
-            l2 = pi.square().sum(dim=1).mean()
+            if self.actor_anchor is None:
+                l2 = pi.square().sum(dim=1).mean()
+            else:
+                with torch.no_grad():
+                    start = self.actor_anchor.normalised(obs)
+                l2 = (pi - start).square().sum(dim=1).mean()
             actor_loss = actor_loss + cfg.action_l2 * l2
             metrics["action_l2"] = l2.detach()
         self.actor_opt.zero_grad(set_to_none=True)
@@ -534,6 +544,8 @@ class TD3Agent:
         state = {k: v.to(self.device) for k, v in actor.state_dict().items()}
         self.actor.load_state_dict(state)
         self.actor_target.load_state_dict(state)
+        if self.actor_anchor is not None:
+            self.actor_anchor.load_state_dict(state)
         if has_stats:
             assert self.normaliser is not None
             self.normaliser.load_state_dict(policy.normaliser.stats())
@@ -541,10 +553,14 @@ class TD3Agent:
 
     _MODULES = ("actor", "critic", "actor_target", "critic_target")
 
+    def _modules(self) -> tuple[str, ...]:
+        """The networks a state holds: the four of TD3, and the anchor when there is one."""
+        return self._MODULES + (("actor_anchor",) if self.actor_anchor is not None else ())
+
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue training exactly (weights, optimisers, RNGs, counter)."""
         return {
-            **{name: getattr(self, name).state_dict() for name in self._MODULES},
+            **{name: getattr(self, name).state_dict() for name in self._modules()},
             "actor_opt": self.actor_opt.state_dict(),
             "critic_opt": self.critic_opt.state_dict(),
             "n_updates": self.n_updates,
@@ -555,13 +571,15 @@ class TD3Agent:
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore :meth:`state_dict`; a wrongly shaped tensor raises ``ValueError`` naming it."""
-        for name in self._MODULES:
+        for name in self._modules():
             if name not in state:
-                raise ValueError(f"agent state has no {name!r}")
+                hint = (" (written without action_l2_anchor = 'start', which this config sets)"
+                        if name == "actor_anchor" else "")
+                raise ValueError(f"agent state has no {name!r}{hint}")
             check_state_dict_shapes(getattr(self, name), state[name], name)
         if (state.get("normaliser") is None) != (self.normaliser is None):
             raise ValueError("agent state: normalize_obs differs between the file and this config")
-        for name in self._MODULES:
+        for name in self._modules():
             getattr(self, name).load_state_dict(state[name])
         self.actor_opt.load_state_dict(state["actor_opt"])
         self.critic_opt.load_state_dict(state["critic_opt"])

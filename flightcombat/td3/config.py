@@ -214,14 +214,22 @@ class TD3Config(_Validated):
     #: Anneal the BC term away: its weight falls linearly from ``bc_weight`` to 0 over this
     #: many updates (counted in critic updates, the agent's ``n_updates``; 0 keeps it fixed).
     bc_anneal_updates: int = field(default=0, metadata=_rng(0))
-    #: Pull the actor towards the middle of its action range: ``action_l2 * mean(|pi(s)|^2)``
-    #: (normalised actions) is added to the actor loss, whose Q term is then divided by
-    #: ``mean|Q|`` as in TD3+BC so that the weight means the same at any reward scale (0.4 is
-    #: TD3+BC's balance, 1 / 2.5). For a residual learner the middle is its base pilot: the
-    #: term is TD3+BC towards the base, which keeps the actor near what works while the critic
-    #: is still wrong (without it a residual run on the ace drifted to |u| ~ 0.65 on every axis
-    #: in 20k updates and won 20% where the ace wins 50%+). 0: off.
+    #: Pull the actor towards the middle of its action range (or its start, below):
+    #: ``action_l2 * mean(|pi(s)|^2)`` (normalised actions) is added to the actor loss, whose
+    #: Q term is then divided by ``mean|Q|`` as in TD3+BC so that the weight means the same at
+    #: any reward scale (0.4 is TD3+BC's balance, 1 / 2.5). For a residual learner the middle
+    #: is its base pilot: the term is TD3+BC towards the base, which keeps the actor near what
+    #: works while the critic is still wrong (without it a residual run on the ace drifted to
+    #: |u| ~ 0.65 on every axis in 20k updates and won 20% where the ace wins 50%+). 0: off.
     action_l2: float = field(default=0.0, metadata=_rng(0))
+    #: Where ``action_l2`` pulls: "middle" (the range's middle, as above) or "start" (the
+    #: actor as it was before its first update: the ``[init]`` policy when a run starts from
+    #: one). "start" is a trust region for fine-tuning a policy that already flies well: an
+    #: F-16 tactics run from the main job, pulled to the middle at 0.05, moved its knobs by
+    #: ~0.45 RMS within 5,000 updates and lost 13-16 fights of 100; held at its start at 1.0
+    #: they moved by 0.1-0.2 at first and by 0.03-0.06 later, and its actors won 79 of 100 on
+    #: average where the main job wins 80 (README, "A trust region towards the main job").
+    action_l2_anchor: str = field(default="middle", metadata=_choices("middle", "start"))
     #: Critic-only updates before the first actor update, so that a pretrained actor is not
     #: dragged about by an untrained critic's gradients (0: the actor learns from the start).
     actor_warmup_updates: int = field(default=0, metadata=_rng(0))
@@ -229,6 +237,11 @@ class TD3Config(_Validated):
     def _check_relations(self) -> None:
         if self.target_noise > 0 and self.target_noise_clip == 0:
             raise ValueError("[td3] target_noise_clip must be > 0 when target_noise > 0")
+        if self.action_l2_anchor != "middle" and self.action_l2 == 0.0:
+            raise ValueError(
+                f"[td3] action_l2_anchor = {self.action_l2_anchor!r} has no effect with"
+                " action_l2 = 0: set action_l2 > 0 (the pull's weight) or drop the anchor"
+            )
 
     def bc_weight_at(self, n_updates: int) -> float:
         """The weight of the BC term after ``n_updates`` critic updates (fixed or annealed)."""

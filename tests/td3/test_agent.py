@@ -270,3 +270,42 @@ def test_action_l2_pulls_the_actor_to_the_middle_of_its_range():
             sizes[weight] = agent.actor.normalised(obs).abs().mean().item()
         assert ("action_l2" in metrics) == (weight > 0)
     assert sizes[10.0] < 0.5 * sizes[0.0], sizes
+
+
+def test_action_l2_anchored_at_the_start_holds_the_actor_where_it_began():
+    obs = torch.randn(64, OBS)
+    moved = {}
+    for anchor in ("middle", "start"):
+        agent = _agent(action_l2=10.0, action_l2_anchor=anchor, policy_delay=1)
+        with torch.no_grad():
+            start = agent.actor.normalised(obs)
+        first = agent.update(_batch(seed=0, smooth=True))
+        # Before its first step the actor is its own anchor: no pull yet.
+        assert (first["action_l2"].item() == 0.0) == (anchor == "start")
+        for i in range(1, 60):
+            agent.update(_batch(seed=i, smooth=True))
+        with torch.no_grad():
+            moved[anchor] = (agent.actor.normalised(obs) - start).abs().mean().item()
+    assert moved["start"] < 0.5 * moved["middle"], moved
+
+
+def test_the_start_anchor_is_the_loaded_actor_and_resumes_with_the_agent():
+    from flightcombat.td3.networks import Policy
+
+    source = _agent()
+    for i in range(6):
+        source.update(_batch(seed=i, smooth=True))
+    agent = _agent(action_l2=1.0, action_l2_anchor="start", policy_delay=1)
+    agent.load_actor(Policy(copy.deepcopy(source.actor), None, {}))
+    for name, tensor in source.actor.state_dict().items():
+        torch.testing.assert_close(agent.actor_anchor.state_dict()[name], tensor, rtol=0, atol=0)
+    for i in range(10):
+        agent.update(_batch(seed=20 + i, smooth=True))
+    resumed = _agent(action_l2=1.0, action_l2_anchor="start", policy_delay=1)
+    resumed.load_state_dict(copy.deepcopy(agent.state_dict()))
+    for name, tensor in source.actor.state_dict().items():
+        torch.testing.assert_close(resumed.actor_anchor.state_dict()[name], tensor, rtol=0, atol=0)
+    assert not torch.equal(resumed.actor.state_dict()["net.4.weight"],
+                           source.actor.state_dict()["net.4.weight"])  # the actor moved on
+    with pytest.raises(ValueError, match="no 'actor_anchor'.*action_l2_anchor"):
+        resumed.load_state_dict(_agent().state_dict())

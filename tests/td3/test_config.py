@@ -58,6 +58,8 @@ def test_unknown_key_is_named():
         ("normalize_obs", 1, r"normalize_obs must be true or false"),
         ("actor_lr", float("nan"), r"actor_lr must be finite"),
         ("demo_share", 1.2, r"demo_share must be in \[0, 1\]"),
+        ("action_l2_anchor", "init", r"action_l2_anchor must be one of \['middle', 'start'\]"),
+        ("action_l2_anchor", "start", r"action_l2_anchor = 'start' has no effect with"),
     ],
 )
 def test_bad_values_name_key_and_range(key, value, message):

@@ -1,6 +1,7 @@
 """The tactics layer (flightcombat.residual.TacticalPilot, ``[tactics]`` in f16_td3): a
 learner's tactic offsets on the ace's pursuit, in real JSBSim engagements."""
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -245,6 +246,21 @@ def test_the_split_s_config_goes_on_from_the_main_jobs_policy(monkeypatch):
     assert setup.residual.base == policy.metadata[TACTICS_KEY]["base"] == "ace_split_s"
     assert setup.td3.freeze_obs_normaliser and setup.td3.actor_init == "default"
     assert setup.curriculum.stages[-1] == "policy:models/bc_opponent.pt"
+
+
+def test_the_anchored_config_is_the_split_s_run_held_at_its_start():
+    configs = REPO / "configs"
+    split_s = setup_from_doc(load_toml(configs / "f16_vs_bc_tactics_split_s.toml"))
+    anchored = setup_from_doc(load_toml(configs / "f16_vs_bc_tactics_anchored.toml"))
+    assert anchored.td3.action_l2_anchor == "start" and anchored.td3.action_l2 == 1.0
+    assert dataclasses.replace(
+        anchored.td3, action_l2=split_s.td3.action_l2, action_l2_anchor="middle"
+    ) == split_s.td3
+    assert anchored.train.total_steps == 60_000
+    assert dataclasses.replace(anchored.train, total_steps=split_s.train.total_steps) == (
+        split_s.train)
+    for field in ("residual", "curriculum", "env_config", "init", "demos"):
+        assert getattr(anchored, field) == getattr(split_s, field), field
 
 
 @pytest.mark.parametrize(
