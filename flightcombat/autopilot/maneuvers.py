@@ -523,12 +523,13 @@ class ExtendingAcePilot(AcePilot):
     change nothing but the pull cap.
 
     Measured (the 100 held-out starts of seed blocks 3-5 no evaluation uses, then the standard
-    blocks; README "A way out of the defensive circle"): against the shipped clone it turns
-    draws into wins (alone on block 5: 74-1-25 where the ace 65-2-33; on 40 defensive starts
-    of block 4: 31-0-9 where 23-3-14), against the expert it is shot down a little more
-    often on the way out (block 5: 78-9-13 where 79-10-11; the main job's tactics policy on it
-    over blocks 0-2: 230 of 300 against the autopilot where 239, 229 of 300 against the clone
-    where 210). It is therefore a pilot of its own and not the ace's default.
+    blocks; docs/f16_td3_log.md, "A way out of the defensive circle"): against the shipped
+    clone it turns draws into wins (alone on block 5: 74-1-25 where the ace 65-2-33; on 40
+    defensive starts of block 4: 31-0-9 where 23-3-14), against the expert it is shot down a
+    little more often on the way out (block 5: 78-9-13 where 79-10-11; the main job's tactics
+    policy on it over blocks 0-2: 230 of 300 against the autopilot where 239, 229 of 300
+    against the clone where 210). It is therefore a pilot of its own and not the ace's
+    default.
     """
 
     name = "ace_extend"
@@ -673,7 +674,7 @@ class SplitSAcePilot(AdaptiveAcePilot):
     Measured under the main job's tactics weights, against the clone, on seed blocks no
     evaluation uses: 500 of 600 won on blocks 3-8 where ``ace_adaptive`` 469, and 238 of 300
     on blocks 9-11 where 229; then on the evaluation's blocks 0-2, 234 of 300 where 232, and
-    243 of 300 against the expert where 242 (README "A split-S for an opponent that
+    243 of 300 against the expert where 242 (docs/f16_td3_log.md, "A split-S for an opponent that
     over-stresses").
     """
 

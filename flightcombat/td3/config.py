@@ -228,7 +228,8 @@ class TD3Config(_Validated):
     #: F-16 tactics run from the main job, pulled to the middle at 0.05, moved its knobs by
     #: ~0.45 RMS within 5,000 updates and lost 13-16 fights of 100; held at its start at 1.0
     #: they moved by 0.1-0.2 at first and by 0.03-0.06 later, and its actors won 79 of 100 on
-    #: average where the main job wins 80 (README, "A trust region towards the main job").
+    #: average where the main job wins 80 (docs/f16_td3_log.md, "A trust region towards the
+    #: main job").
     action_l2_anchor: str = field(default="middle", metadata=_choices("middle", "start"))
     #: Critic-only updates before the first actor update, so that a pretrained actor is not
     #: dragged about by an untrained critic's gradients (0: the actor learns from the start).
