@@ -209,6 +209,13 @@ class GuidanceConfig:
     integrate_within_deg: float = 4.0
     #: Fraction of the aim direction's rotation rate fed forward (1 = full lead).
     rate_feedforward: float = 1.0
+    #: While tracking (``track``), the pointing error of the proportional part is the one
+    #: predicted this far ahead (s) from the nose's measured rotation: ``e + tau * (omega_aim
+    #: - omega_nose)``. A derivative term: the nose is slowed before it reaches the aim
+    #: instead of swinging through it. 0 (the default; every shipped pilot) leaves the law
+    #: as it was (docs/f16_td3_log.md, "Where the time goes against the clone, and damped
+    #: gun tracking").
+    tracking_rate_damping_s: float = 0.0
     #: The pull is scaled by cos(bank error) ** this while rolling ("roll, then pull").
     roll_pull_exponent: float = 1.0
     #: Load factor kept while rolling (g): the wings still carry the aircraft.
@@ -243,6 +250,7 @@ class GuidanceConfig:
         check_range(f"{w}.fine_plane_bank_deg", self.fine_plane_bank_deg, 0.0, 90.0)
         check_range(f"{w}.integrate_within_deg", self.integrate_within_deg, 0.0, 180.0)
         check_range(f"{w}.rate_feedforward", self.rate_feedforward, 0.0, 2.0)
+        check_range(f"{w}.tracking_rate_damping_s", self.tracking_rate_damping_s, 0.0, 2.0)
         check_range(f"{w}.roll_pull_exponent", self.roll_pull_exponent, 0.0, 8.0)
         check_range(f"{w}.rolling_load_factor_g", self.rolling_load_factor_g, 0.0, 3.0)
         check_range(f"{w}.min_lift_for_roll_g", self.min_lift_for_roll_g, 0.0, 3.0, low_open=True)

@@ -35,7 +35,10 @@ for there: a push mode was tried and dropped (the g loop overshoots pushes, -1 g
 at 8 km, and the flip between pushing and rolling chattered at gun ranges). With
 ``fine_plane_bank_deg`` set (the ``ace``), fine tracking instead holds the present lift plane,
 rolls at most that far and pulls or pushes along it: head-on passes, where the lift the
-target's motion asks for is weak, kept the nose on that way.
+target's motion asks for is weak, kept the nose on that way. With
+``tracking_rate_damping_s`` set, tracking's proportional term acts on the error predicted
+that far ahead from the nose's measured rates (``e + tau * (omega_aim - omega_nose)``), a
+derivative term that slows the nose before it swings through the aim.
 
 Protections (:class:`Protections`), applied after any guidance:
 
@@ -264,6 +267,14 @@ class Steering:
         i_ff = tuple(pid.integral + ff * o for pid, o in zip(self.pids, w_aim, strict=True))
         _, ey, ez = enu_to_body(state, *error)
         _, iy, iz = enu_to_body(state, *i_ff)
+        tau = c.tracking_rate_damping_s
+        if track and tau > 0.0:
+            # The error tau from now if the nose keeps its present rate (body q, r) while
+            # the aim turns at its own: the pull eases before the nose arrives, not after
+            # it has swung through (the pitch loop lags the demand by a few tenths of a s).
+            _, wy_aim, wz_aim = enu_to_body(state, *w_aim)
+            ey += tau * (ff * wy_aim - state.pitch_rate_rps)
+            ez += tau * (ff * wz_aim - state.yaw_rate_rps)
         wy = c.pitch_pointing_gain_per_s * ey + iy
         wz = c.pointing.kp * ez + iz
         speed = max(state.airspeed_mps, _MIN_SPEED_MPS)

@@ -205,3 +205,34 @@ def test_low_energy_keeps_the_aim_out_of_the_climb():
     assert prot.low_energy(state(), up) is up
     down = aim_at(0.0, -10.0)
     assert prot.low_energy(state(speed=130.0), down) is down
+
+
+def _damped_steering(tau_s: float) -> Steering:
+    return Steering(dataclasses.replace(GuidanceConfig(), tracking_rate_damping_s=tau_s), 0.1)
+
+
+def test_rate_damping_pulls_off_early_a_nose_already_swinging_onto_the_aim():
+    # 3 deg below the aim, the nose already pitching up at 10 deg/s: in 0.15 s it will be
+    # 1.5 deg closer, so the damped law asks less pull than the undamped one.
+    swinging = dataclasses.replace(state(), pitch_rate_rps=math.radians(10.0))
+    undamped = _damped_steering(0.0).point(swinging, aim_at(0.0, 3.0), track=True)
+    damped = _damped_steering(0.15).point(swinging, aim_at(0.0, 3.0), track=True)
+    assert damped.load_factor_g < undamped.load_factor_g - 0.5
+    # Swinging away from the aim, it pulls harder.
+    away = dataclasses.replace(state(), pitch_rate_rps=math.radians(-10.0))
+    assert (_damped_steering(0.15).point(away, aim_at(0.0, 3.0), track=True).load_factor_g
+            > _damped_steering(0.0).point(away, aim_at(0.0, 3.0), track=True).load_factor_g + 0.5)
+
+
+def test_rate_damping_acts_only_while_tracking_and_not_on_a_still_nose():
+    swinging = dataclasses.replace(state(), pitch_rate_rps=math.radians(10.0))
+    for track, s in ((False, swinging), (True, state())):
+        a = _damped_steering(0.0).point(s, aim_at(0.0, 3.0), track=track)
+        b = _damped_steering(0.15).point(s, aim_at(0.0, 3.0), track=track)
+        assert (a.roll_error_rad, a.load_factor_g) == (b.roll_error_rad, b.load_factor_g)
+
+
+def test_rate_damping_is_off_by_default_and_checked():
+    assert GuidanceConfig().tracking_rate_damping_s == 0.0
+    with pytest.raises(ValueError, match="tracking_rate_damping_s"):
+        GuidanceConfig(tracking_rate_damping_s=-0.1)
