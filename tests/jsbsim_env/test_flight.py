@@ -47,6 +47,40 @@ def test_full_aft_stick_at_450_kt_pulls_more_than_6_g_within_3_s(f16_sim):
     assert peak > 6.0, f"peak Nz {peak:.2f} g"
 
 
+def _velocity_direction(s):
+    v = np.asarray(s.velocity_enu_mps)
+    return v / np.linalg.norm(v)
+
+
+def _full_stick_pull(sim, altitude_m, speed_mps):
+    """Full aft stick and full afterburner from level flight for 2 s: the peak load factor
+    and the velocity vector's turn rate between 1 s and 2 s (deg/s)."""
+    sim.reset(InitialCondition(0.0, 0.0, altitude_m, 0.0, speed_mps))
+    states = fly(sim, [1.0, -1.0, -1.0, 0.0, 0.0], 2.0)
+    cos_turn = float(np.dot(_velocity_direction(states[9]), _velocity_direction(states[19])))
+    return max(s.load_factor_g for s in states), math.degrees(math.acos(min(cos_turn, 1.0)))
+
+
+def test_a_full_stick_pull_from_level_flight_stays_under_the_over_g_limit(f16_sim, f16_profile):
+    # docs/f16_td3_log.md ("How far the jet can turn"): the FCS stops a level pull under 9 g
+    # at every speed flown; a 10 g over-g is a transient (a dive pull-out, a roll stopped).
+    limit_g = f16_profile.limits.max_load_factor_g
+    for altitude_m in (2000.0, 4000.0, 6000.0):
+        for speed_mps in (200.0, 240.0, 280.0, 300.0):
+            peak_g, _ = _full_stick_pull(f16_sim, altitude_m, speed_mps)
+            assert peak_g < limit_g - 1.0, f"{peak_g:.2f} g at {altitude_m} m, {speed_mps} m/s"
+
+
+def test_a_full_stick_pull_turns_fastest_near_corner_speed_at_4_km(f16_sim):
+    # 200 / 260 / 300 m/s TAS at 4 km are about 166 / 219 / 254 m/s CAS: the turn rate peaks
+    # near the expert's corner speed (PursuitConfig.corner_cas_mps, 220 m/s CAS) and the
+    # load factor there is past the ace's 7 g limit, as the log's table says.
+    (_, slow), (corner_g, corner), (_, fast) = (
+        _full_stick_pull(f16_sim, 4000.0, v) for v in (200.0, 260.0, 300.0))
+    assert corner > slow + 1.0 and corner > fast + 1.0, (slow, corner, fast)
+    assert 7.0 < corner_g < 8.5, corner_g
+
+
 def test_the_speedbrake_slows_the_aircraft(f16_sim):
     ic = InitialCondition(0.0, 0.0, 5000.0, 0.0, 260.0)
     speeds = {}
