@@ -1,4 +1,4 @@
-"""TD3 with rollout workers: a worker killed mid-run, and training still ends right."""
+"""TD3 with rollout workers: every worker killed mid-run, and training still ends right."""
 
 import os
 import signal
@@ -14,20 +14,29 @@ from flightcombat.td3.distributed import WorkersConfig, train_distributed
 from flightcombat.td3.networks import load_policy
 
 TOTAL = 3000
+WORKERS = 2
 
 
-def _kill_first_worker_mid_run(pools, run_dir, deadline_s=120.0):
-    """Kill worker 0 once the learner has written its first checkpoint (500 of the 3,000
-    steps): tied to progress, not to a clock, so a fast machine cannot finish first, and
-    with 2,500 steps to go, time enough for Ray to report the death (it takes ~1 s)."""
+def _kill_every_worker_mid_run(pools, run_dir, deadline_s=120.0):
+    """Kill every worker once the learner has written its first checkpoint (500 of the 3,000
+    steps). Tied to progress, not to a clock, so a fast machine cannot finish first; and with
+    no worker left alive the run cannot end before the pool has seen the deaths, however
+    slowly Ray reports them (1-2 s here, about as long as the 2,500 steps left take: killing
+    one of two workers raced the survivor to the end)."""
 
     def killer():
         t0 = time.monotonic()
-        while not (pools and (run_dir / "checkpoint.pt").exists()):
+        while not pools:
             if time.monotonic() - t0 > deadline_s:
                 return
             time.sleep(0.01)
-        os.kill(pools[0].pids[0], signal.SIGKILL)
+        pids = pools[0].pids  # asked before the kill: a restarting actor answers late
+        while not (run_dir / "checkpoint.pt").exists():
+            if time.monotonic() - t0 > deadline_s:
+                return
+            time.sleep(0.01)
+        for pid in pids:
+            os.kill(pid, signal.SIGKILL)
 
     t = threading.Thread(target=killer, daemon=True)
     t.start()
@@ -36,12 +45,14 @@ def _kill_first_worker_mid_run(pools, run_dir, deadline_s=120.0):
 
 def _train(tmp_path, backend):
     pools = []
-    killer = _kill_first_worker_mid_run(pools, tmp_path / backend)
+    killer = _kill_every_worker_mid_run(pools, tmp_path / backend)
     result = train_distributed(
         "Pendulum-v1",
         TD3Config(hidden_sizes=(32, 32), warmup=300, warmup_unit="steps", batch_size=64),
         tmp_path / backend,
-        workers=WorkersConfig(workers=2, backend=backend, chunk_steps=25, weights_every_updates=50),
+        workers=WorkersConfig(
+            workers=WORKERS, backend=backend, chunk_steps=25, weights_every_updates=50
+        ),
         train_config=TrainConfig(
             total_steps=TOTAL,
             validation_every_episodes=0,
@@ -56,7 +67,7 @@ def _train(tmp_path, backend):
 
 
 def _check(result, pool, run_dir):
-    assert pool.restarts >= 1
+    assert pool.restarts >= WORKERS  # every worker died once and was replaced
     assert result.steps == TOTAL
     ck = read_checkpoint(run_dir / "checkpoint.pt")
     assert ck["counters"]["step"] == TOTAL
@@ -71,12 +82,12 @@ def _check(result, pool, run_dir):
     assert load_policy(run_dir / "policy.pt").obs_dim == 3
 
 
-def test_local_workers_survive_a_killed_worker(tmp_path):
+def test_local_workers_survive_every_worker_killed(tmp_path):
     result, pool = _train(tmp_path, "local")
     _check(result, pool, tmp_path / "local")
 
 
-def test_ray_workers_survive_a_killed_worker(tmp_path):
+def test_ray_workers_survive_every_worker_killed(tmp_path):
     ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
