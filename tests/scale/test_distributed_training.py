@@ -24,17 +24,21 @@ def _kill_every_worker_mid_run(pools, run_dir, deadline_s=120.0):
     slowly Ray reports them (1-2 s here, about as long as the 2,500 steps left take: killing
     one of two workers raced the survivor to the end)."""
 
+    deadline = time.monotonic() + deadline_s
+
+    def wait_for(condition) -> bool:
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.01)
+        return True
+
     def killer():
-        t0 = time.monotonic()
-        while not pools:
-            if time.monotonic() - t0 > deadline_s:
-                return
-            time.sleep(0.01)
+        if not wait_for(lambda: pools):
+            return
         pids = pools[0].pids  # asked before the kill: a restarting actor answers late
-        while not (run_dir / "checkpoint.pt").exists():
-            if time.monotonic() - t0 > deadline_s:
-                return
-            time.sleep(0.01)
+        if not wait_for((run_dir / "checkpoint.pt").exists):
+            return
         for pid in pids:
             os.kill(pid, signal.SIGKILL)
 
