@@ -37,6 +37,10 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 | `ace_split_s`   | `ace_adaptive`, faster pitch pointing, and   | the faster-pointing     |
 |                 | after the switch a split-S for the break     | ace's (the switch never |
 |                 | (:class:`SplitSAcePilot`)                    | goes off)               |
+| `ace_drag`      | `ace_split_s`, running from a threat beyond  | under the main job's    |
+|                 | gun range while the opponent may be no       | weights it wins 488 of  |
+|                 | expert (:class:`DragAcePilot`)               | 600 (blocks 3-8;        |
+|                 |                                              | `ace_split_s` 491)      |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
 the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
@@ -52,7 +56,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightcombat.autopilot.config import AutopilotConfig, autopilot_config
+from flightcombat.autopilot.config import AutopilotConfig, PursuitConfig, autopilot_config
 from flightcombat.autopilot.guidance import (
     Aim,
     Protections,
@@ -694,6 +698,87 @@ class SplitSAcePilot(AdaptiveAcePilot):
         return mode, aim
 
 
+class DragAcePilot(SplitSAcePilot):
+    """``ace_split_s``, dragging a threat out beyond gun range: threatened (an opponent behind
+    us, inside 3 km, its nose on us) while the attacker is still beyond ``DRAG_MIN_RANGE_M``
+    and we are above ``DRAG_MIN_ALTITUDE_M``, it runs, the nose ``DRAG_DIVE_DEG`` down along
+    its track at full burner (mode ``"extend"``), instead of breaking; inside that range, or
+    once the threat is gone, its rules are ``ace_split_s``'s. The run is a probe before the
+    opponent is known: an attacker seen faster than ``FAST_SEEN_CAS_MPS`` (or past
+    ``OVERSTRESS_SEEN_G``) is no expert, and is dragged out at every threat; one that follows
+    at the expert's speed limit (``EXPERT_MAX_CAS_MPS``, within ``EXPERT_CAP_BAND_MPS``) for
+    ``EXPERT_CAP_DWELL_S`` is the expert, and from then on the fight is ``ace_split_s``'s. In
+    the first ``PROBE_AFTER_S`` of a fight there is no probe (a defensive start's opening
+    threat gets the break).
+
+    Why: a chaser that follows the run at full power builds speed, and the shipped clone
+    (``policy:models/bc_opponent.pt``), which holds no speed limit, reaches 390-460 m/s CAS
+    in the longer runs and breaks itself pulling out (run at every threat, it lost 264 of 400
+    fights on seed blocks 3-6 by its over-g, where against ``ace_split_s`` 222). The
+    expert holds its 320 m/s CAS limit (never past 323 m/s in 100 such fights; the clone dwells
+    inside 312-326 m/s for at most 4.3 s on its way through it, the expert a median 19 s),
+    keeps its distance and is not broken by a run: run at every threat, the expert's
+    defensive starts went from 54 of 75 won to 27 (40 draws, 6 flown out of the arena).
+
+    Measured under the main job's tactics weights on seed blocks no evaluation uses (100
+    fights each, 180 s): against the clone 521 of 600 on blocks 3-8 where ``ace_split_s``
+    500, and 250 of 300 on blocks 9-11 where 238; against the expert 488 of 600 where 491,
+    and 243 of 300 where 244 (docs/f16_td3_log.md, "Dragging a threat out beyond gun range").
+    The speed tell is the expert's own configured limit: an opponent that holds some other
+    limit is never told apart, and is run from at every threat after the first 20 s.
+    """
+
+    name = "ace_drag"
+    #: The run lasts while the attacker is beyond this range: the gun's (1,200 m on the f16).
+    DRAG_MIN_RANGE_M = 1200.0
+    #: ... and while we are above this altitude: the pull-out must clear the floor.
+    DRAG_MIN_ALTITUDE_M = 1500.0
+    #: The run's flight-path aim below the horizon (full burner).
+    DRAG_DIVE_DEG = 10.0
+    #: The expert's speed limit (m/s CAS), and the band about it a chaser held at that limit
+    #: sits in, and for how long while we run, to be the expert.
+    EXPERT_MAX_CAS_MPS = PursuitConfig.max_cas_mps
+    EXPERT_CAP_BAND_MPS = (EXPERT_MAX_CAS_MPS - 8.0, EXPERT_MAX_CAS_MPS + 6.0)
+    EXPERT_CAP_DWELL_S = 4.0
+    #: A target seen faster than this holds no such limit: dragged out at every threat.
+    FAST_SEEN_CAS_MPS = 330.0
+    #: No probe before this far into a fight.
+    PROBE_AFTER_S = 20.0
+    _fast_seen = False
+    _capped_seen = False
+    _cap_dwell_s = 0.0
+    _last_time_s: float | None = None
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self._fast_seen = False
+        self._capped_seen = False
+        self._cap_dwell_s = 0.0
+        self._last_time_s = None
+
+    def _expert_aim(self, view: SeatView) -> tuple[str, Aim]:
+        t = view.time_s
+        dt_s = 0.0 if self._last_time_s is None else t - self._last_time_s
+        self._last_time_s = t
+        cas_mps = view.target.calibrated_airspeed_mps
+        if cas_mps > self.FAST_SEEN_CAS_MPS:
+            self._fast_seen = True
+        mode, aim = super()._expert_aim(view)
+        if (mode != "break" or view.geometry.range_m <= self.DRAG_MIN_RANGE_M
+                or view.own.altitude_m <= self.DRAG_MIN_ALTITUDE_M):
+            self._cap_dwell_s = 0.0
+            return mode, aim
+        if not (self._fast_seen or self._overstress_seen):
+            if self._capped_seen or t < self.PROBE_AFTER_S:
+                return mode, aim
+            low, high = self.EXPERT_CAP_BAND_MPS
+            self._cap_dwell_s = self._cap_dwell_s + dt_s if low <= cas_mps <= high else 0.0
+            if self._cap_dwell_s >= self.EXPERT_CAP_DWELL_S:
+                self._capped_seen = True  # held at the expert's limit: the expert
+                return mode, aim
+        return "extend", along_track(view, -self.DRAG_DIVE_DEG * DEG_TO_RAD)
+
+
 #: The maneuver library by opponent name (``flightcombat.envs.OPPONENTS`` registers them).
 MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ap_straight": StraightPilot,
@@ -706,6 +791,7 @@ MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ace_downhill": DownhillAcePilot,
     "ace_adaptive": AdaptiveAcePilot,
     "ace_split_s": SplitSAcePilot,
+    "ace_drag": DragAcePilot,
 }
 
 __all__ = [
@@ -714,6 +800,7 @@ __all__ = [
     "AdaptiveAcePilot",
     "BreakTurnPilot",
     "DownhillAcePilot",
+    "DragAcePilot",
     "ExtendingAcePilot",
     "TacticBias",
     "AutopilotPilot",

@@ -7,9 +7,11 @@ import numpy as np
 
 from flightcombat.autopilot.config import autopilot_config
 from flightcombat.autopilot.maneuvers import (
+    FULL_BURNER_CMD,
     AcePilot,
     AdaptiveAcePilot,
     DownhillAcePilot,
+    DragAcePilot,
     ExtendingAcePilot,
     PursuitExpert,
     SplitSAcePilot,
@@ -228,3 +230,73 @@ def test_ace_split_s_dives_away_from_a_threat_only_after_the_switch_and_high_up(
         ace_config.guidance.pitch_pointing_gain_per_s)) == ace_config.guidance
     assert config.pursuit == ace_config.pursuit and config.inner == ace_config.inner
     assert isinstance(make_opponent("ace_split_s"), SplitSAcePilot)
+
+
+def _drag_views():
+    """A defensive start's threat (the attacker 1.8 km behind, its nose on us) at 5 km, as a
+    function of the fight's time, the attacker's CAS and, optionally, range and altitude."""
+    eng = Engagement(DogfightConfig())
+    eng.reset(np.random.default_rng(10_005), kind="defensive")
+    high = _at_altitudes(eng.views[0], 5_000.0, 5_000.0)
+
+    def at(time_s, target_cas_mps=250.0, range_m=None, altitude_m=None):
+        view = dataclasses.replace(high, time_s=time_s, target=dataclasses.replace(
+            high.target, calibrated_airspeed_mps=target_cas_mps))
+        if range_m is not None:
+            view = dataclasses.replace(view, geometry=dataclasses.replace(
+                view.geometry, range_m=range_m))
+        if altitude_m is not None:
+            view = _at_altitudes(view, altitude_m, altitude_m)
+        return view
+    return at
+
+
+def _is_the_run(mode, aim, view) -> bool:
+    own = view.own
+    track_deg = math.degrees(math.atan2(own.v_east_mps, own.v_north_mps))
+    aim_deg = math.degrees(math.atan2(aim.rel_position_m[0], aim.rel_position_m[1]))
+    return (mode == "extend" and math.isclose(aim_deg, track_deg, abs_tol=1e-6)
+            and math.isclose(_elevation_deg(aim), -DragAcePilot.DRAG_DIVE_DEG, abs_tol=1e-6))
+
+
+def test_ace_drag_runs_from_a_threat_beyond_gun_range_after_the_opening():
+    """Threatened beyond the gun's range, high enough, after the fight's first 20 s: the run
+    (along our track, 10 deg down, full burner). In the opening, inside gun range and low
+    down: ``ace_split_s``'s break."""
+    at = _drag_views()
+    late = at(30.0)
+    drag, split_s = _prepared(late, DragAcePilot, SplitSAcePilot)
+    assert split_s._expert_aim(late)[0] == "break"  # the start is a threat
+    assert _is_the_run(*drag._expert_aim(late), late)
+    assert drag.throttle_command("extend") == FULL_BURNER_CMD
+    for view in (at(DragAcePilot.PROBE_AFTER_S - 0.1),
+                 at(30.0, range_m=DragAcePilot.DRAG_MIN_RANGE_M),
+                 at(30.0, altitude_m=DragAcePilot.DRAG_MIN_ALTITUDE_M)):
+        drag, split_s = _prepared(view, DragAcePilot, SplitSAcePilot)
+        assert drag._expert_aim(view) == split_s._expert_aim(view)
+    assert isinstance(make_opponent("ace_drag"), DragAcePilot)
+
+
+def test_ace_drag_stops_running_from_an_attacker_held_at_the_expert_speed_limit():
+    """An attacker that follows the run at the expert's 320 m/s CAS for 4 s is the expert: the
+    break from then on, to the next reset. One seen past 330 m/s CAS holds no such limit: it
+    is run from at every threat, the opening's included."""
+    at = _drag_views()
+    drag, split_s = _prepared(at(30.0), DragAcePilot, SplitSAcePilot)
+    cap = DragAcePilot.EXPERT_MAX_CAS_MPS
+    modes = [drag._expert_aim(at(30.0 + 0.1 * k, cap))[0] for k in range(60)]
+    first_break = modes.index("break")
+    assert set(modes[:first_break]) == {"extend"} and set(modes[first_break:]) == {"break"}
+    assert math.isclose(0.1 * first_break, DragAcePilot.EXPERT_CAP_DWELL_S, abs_tol=0.15)
+    slower = at(90.0, 250.0)
+    assert drag._expert_aim(slower) == split_s._expert_aim(slower)
+    # A chaser accelerating through the band is not held at it.
+    drag.reset(0)
+    speeds = [300.0 + 2.0 * k for k in range(60)]  # 300 -> 418 m/s in 6 s
+    assert {drag._expert_aim(at(30.0 + 0.1 * k, v))[0] for k, v in enumerate(speeds)} == {
+        "extend"}
+    drag.reset(0)
+    assert drag._expert_aim(at(0.0, DragAcePilot.FAST_SEEN_CAS_MPS + 1.0))[0] == "extend"
+    assert drag._expert_aim(at(0.1, 250.0))[0] == "extend"  # known: the opening too
+    assert drag._expert_aim(at(0.2, 250.0, range_m=1_000.0)) == split_s._expert_aim(
+        at(0.2, 250.0, range_m=1_000.0))
