@@ -106,6 +106,14 @@ def _elevation_deg(aim) -> float:
     return math.degrees(math.atan2(z, math.hypot(x, y)))
 
 
+def _along_our_track(aim, view) -> bool:
+    """Whether ``aim`` points along our ground track (a dive's or a run's, not the target's)."""
+    own = view.own
+    track_deg = math.degrees(math.atan2(own.v_east_mps, own.v_north_mps))
+    aim_deg = math.degrees(math.atan2(aim.rel_position_m[0], aim.rel_position_m[1]))
+    return math.isclose(aim_deg, track_deg, abs_tol=1e-6)
+
+
 def _at_altitudes(view, own_m: float, target_m: float):
     """``view`` with own and target altitudes replaced (the geometry left as it is)."""
     return dataclasses.replace(view, own=dataclasses.replace(view.own, altitude_m=own_m),
@@ -215,10 +223,7 @@ def test_ace_split_s_dives_away_from_a_threat_only_after_the_switch_and_high_up(
     mode, aim = split_s._expert_aim(over_stressing)
     assert mode == "break"
     assert math.isclose(_elevation_deg(aim), -SplitSAcePilot.SPLIT_S_DIVE_DEG, abs_tol=1e-6)
-    own = high.own
-    track_deg = math.degrees(math.atan2(own.v_east_mps, own.v_north_mps))
-    aim_deg = math.degrees(math.atan2(aim.rel_position_m[0], aim.rel_position_m[1]))
-    assert math.isclose(aim_deg, track_deg, abs_tol=1e-6)
+    assert _along_our_track(aim, high)
     # Low down (the latch stays set) the break is the ace's again.
     assert split_s._expert_aim(low) == ace._expert_aim(low)
 
@@ -252,10 +257,7 @@ def _drag_views():
 
 
 def _is_the_run(mode, aim, view) -> bool:
-    own = view.own
-    track_deg = math.degrees(math.atan2(own.v_east_mps, own.v_north_mps))
-    aim_deg = math.degrees(math.atan2(aim.rel_position_m[0], aim.rel_position_m[1]))
-    return (mode == "extend" and math.isclose(aim_deg, track_deg, abs_tol=1e-6)
+    return (mode == "extend" and _along_our_track(aim, view)
             and math.isclose(_elevation_deg(aim), -DragAcePilot.DRAG_DIVE_DEG, abs_tol=1e-6))
 
 
