@@ -99,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
     from flightcombat.bc.trainer import (
         GUN_ZONE_MAX_ANGLE_DEG,
         BCConfig,
+        constant_features,
         gun_zone_weights,
         train_bc,
     )
@@ -134,6 +135,11 @@ def run(args: argparse.Namespace) -> int:
         f"{args.demos}: {demos.n_transitions} transitions, {demos.n_episodes} episodes,"
         f" preset {preset!r}"
     )
+    constant = constant_features(demos.observations, fields)
+    if constant:
+        print(f"note: the demonstrations never vary {', '.join(constant)}: the clone holds"
+              " them at their training value and will not react to them (demonstrations"
+              " against opponents that change them would teach it)")
 
     bar = tqdm(total=bc_cfg.max_epochs, desc="bc", unit="epoch", dynamic_ncols=True)
 
@@ -226,6 +232,7 @@ def run(args: argparse.Namespace) -> int:
         if rounds and len(rounds) > 1
         else demos.n_transitions,
         "split": {"train_episodes": clone.train_episodes, "val_episodes": clone.val_episodes},
+        "constant_features": constant,
         "epochs": clone.epochs,
         "best_epoch": clone.best_epoch,
         "val_loss": clone.best_val_loss,

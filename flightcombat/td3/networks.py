@@ -30,7 +30,12 @@ POLICY_FORMAT_VERSION = 1
 #: Normalised observations are clipped to +-this many standard deviations (the value the
 #: HER baselines use); it keeps a rare outlier from saturating the first layer.
 OBS_CLIP_STD = 5.0
-#: Variance floor of the normaliser, so that a constant feature does not divide by zero.
+#: A feature whose variance in the normaliser's data is below this carried no information:
+#: it is held at 0 (its training value) instead of divided by a near-zero std. Dividing
+#: saturated it at -OBS_CLIP_STD the first time it moved: the shipped clone's
+#: ``own_health`` and ``target_rounds`` were 1.0 in every demonstration (the straight and
+#: level-turn targets never fire), and from the first round fired at it the clone flew an
+#: input no demonstration had shaped (docs/f16_td3_log.md, "Inputs the clone never saw").
 OBS_VAR_EPS = 1e-8
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
@@ -248,7 +253,8 @@ class TwinCritic(nn.Module):
 class ObsNormaliser:
     """Running mean and variance of observations (Chan et al.'s parallel update).
 
-    ``normalise`` maps ``x`` to ``clip((x - mean) / std, +-OBS_CLIP_STD)``. Stats are plain
+    ``normalise`` maps ``x`` to ``clip((x - mean) / std, +-OBS_CLIP_STD)``, and a feature that
+    was constant in the data to 0 (``OBS_VAR_EPS``). Stats are plain
     lists in :meth:`state_dict` so that they load with ``torch.load(weights_only=True)``.
     """
 
@@ -286,17 +292,22 @@ class ObsNormaliser:
             )
         self.mean, self.var, self.count = mean, var, float(stats["count"])
 
+    def inv_std(self) -> np.ndarray:
+        """``1/std`` per feature; 0 for a feature constant in the data (``OBS_VAR_EPS``)."""
+        informative = self.var >= OBS_VAR_EPS
+        return np.where(informative, 1.0 / np.sqrt(np.where(informative, self.var, 1.0)), 0.0)
+
     def torch_params(self, device: torch.device | str) -> tuple[torch.Tensor, torch.Tensor]:
         """``(mean, 1/std)`` as float32 tensors on ``device``."""
-        inv_std = 1.0 / np.sqrt(np.maximum(self.var, OBS_VAR_EPS))
+        inv_std = self.inv_std()
         return (
             torch.as_tensor(self.mean, dtype=torch.float32, device=device),
             torch.as_tensor(inv_std, dtype=torch.float32, device=device),
         )
 
     def normalise_np(self, x: np.ndarray) -> np.ndarray:
-        inv_std = 1.0 / np.sqrt(np.maximum(self.var, OBS_VAR_EPS))
-        return np.clip((x - self.mean) * inv_std, -OBS_CLIP_STD, OBS_CLIP_STD).astype(np.float32)
+        return np.clip((x - self.mean) * self.inv_std(), -OBS_CLIP_STD,
+                       OBS_CLIP_STD).astype(np.float32)
 
 
 # --------------------------------------------------------------------------------------------

@@ -62,6 +62,10 @@ def test_bc_writes_a_model_and_card_that_fly(demos_file, tmp_path, dagger_rounds
     assert not set(card["split"]["val_episodes"]) & set(card["split"]["train_episodes"])
     assert set(card["closed_loop"]) == ({"clone"} if dagger_rounds else {"clone", "expert"})
     assert card["epochs"] >= 1 and np.isfinite(card["val_loss"])
+    # The straight target never fires: the clone's health and the target's rounds never
+    # move in these demonstrations, and the card names them.
+    assert {"own_health", "target_rounds"} <= set(card["constant_features"])
+    assert "range" not in card["constant_features"]
     if dagger_rounds:
         assert card["labels"] > card["dataset"]["transitions"]
     env = gym.make("flightcombat/F16Dogfight-v0", opponent=f"policy:{out}", max_duration_s=3.0)

@@ -70,3 +70,12 @@ def test_bad_inputs_are_clear_errors(demos):
         train_bc(bad, act, ep)
     with pytest.raises(ValueError, match="bc.learning_rate"):
         BCConfig(learning_rate=0.0)
+
+
+def test_constant_features_names_the_fields_that_never_vary():
+    from flightcombat.bc.trainer import constant_features
+
+    obs = np.column_stack([np.linspace(0, 1, 50), np.ones(50), np.zeros(50)])
+    assert constant_features(obs, ["a", "b", "c"]) == ["b", "c"]
+    with pytest.raises(ValueError, match="does not fit 2 fields"):
+        constant_features(obs, ["a", "b"])

@@ -144,3 +144,30 @@ def test_a_protected_policy_flies_a_start_the_same_whatever_it_flew_before():
                            on_step=lambda e, g=on_step_g: g.append(e.views[0].own.load_factor_g))
         results.append((r.reason, r.steps, on_step_g))
     assert results[0] == results[1]
+
+
+def test_the_shipped_clone_ignores_inputs_its_demonstrations_never_varied():
+    # models/bc_opponent.pt learned from the expert against targets that never fire: its own
+    # health and the target's rounds were 1.0 in every demonstration. The expert does not
+    # read them either, so the clone must fly the same whatever they are (before the
+    # normaliser held such features at 0, the first round fired at it saturated them).
+    from pathlib import Path
+
+    from flightcombat.td3 import load_policy
+
+    path = Path(__file__).resolve().parents[2] / "models" / "bc_opponent.pt"
+    policy = load_policy(path)
+    fields = [f.name for f in get_preset(policy.metadata["observation_preset"])]
+    env = gym.make("flightcombat/F16Dogfight-v0", opponent=f"policy:{path}", max_duration_s=5.0)
+    env.reset(seed=3)
+    for _ in range(20):
+        env.step(np.zeros(5, dtype=np.float32))
+    obs = env.unwrapped.opponent_observation.copy()
+    hit = obs.copy()
+    hit[fields.index("own_health")] = 0.6
+    hit[fields.index("target_rounds")] = 0.4
+    np.testing.assert_array_equal(policy(hit), policy(obs))
+    # A feature that did vary in the demonstrations still steers it.
+    far = obs.copy()
+    far[fields.index("target_health")] = 0.2
+    assert not np.array_equal(policy(far), policy(obs))

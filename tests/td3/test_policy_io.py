@@ -61,3 +61,23 @@ def test_tampered_shapes_are_named(tmp_path):
         PolicyFileError, match=r"net.0.weight: file has \(8, 4\), this config builds \(16, 4\)"
     ):
         load_policy(path)
+
+
+def test_a_feature_constant_in_the_data_is_held_at_zero_not_saturated():
+    # Column 1 never moved in the data: a policy trained on it only ever saw 0 there, so a
+    # later change must read 0 too, not (x - mean) / 1e-4 clipped to -OBS_CLIP_STD.
+    rng = np.random.default_rng(0)
+    data = rng.normal(0.0, 1.0, (500, 3))
+    data[:, 1] = 1.0
+    norm = ObsNormaliser(3)
+    norm.update(data)
+    assert norm.var[1] == 0.0
+    moved = np.array([[0.3, 0.5, -0.2]])
+    out = norm.normalise_np(moved)
+    assert out[0, 1] == 0.0
+    np.testing.assert_allclose(out[0, [0, 2]], (moved[0, [0, 2]] - norm.mean[[0, 2]])
+                               / np.sqrt(norm.var[[0, 2]]), rtol=1e-5)
+    mean, inv_std = norm.torch_params("cpu")  # the learner's path agrees
+    assert inv_std[1].item() == 0.0
+    np.testing.assert_allclose(((torch.as_tensor(moved, dtype=torch.float32) - mean) * inv_std)
+                               .numpy(), out, rtol=1e-5, atol=1e-6)
