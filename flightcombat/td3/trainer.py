@@ -415,6 +415,16 @@ class _Trainer:
             self.agent.load_actor(policy, source)
         except ValueError as exc:
             raise PolicyFileError(str(exc)) from exc
+        if policy.normaliser is not None and self.cfg.freeze_obs_normaliser:
+            # The frozen statistics hold these at 0 for the whole run (OBS_VAR_EPS).
+            names = policy.metadata.get("observation_fields") or []
+            constant = [names[i] if i < len(names) else f"#{i}"
+                        for i in np.flatnonzero(policy.normaliser.inv_std() == 0.0)]
+            if constant:
+                print(f"note: {source}'s frozen normaliser holds {', '.join(constant)} at 0"
+                      " (constant in the data it was made from): the learner will not see"
+                      " them; set [td3] freeze_obs_normaliser = false to let them in",
+                      file=sys.stderr)
 
     def _make_buffer(self, demos: ReplayBuffer | None, seed: int) -> Any:
         cfg, sp = self.cfg, self.spaces

@@ -80,6 +80,22 @@ def test_init_policy_starts_the_actor_and_carries_its_normaliser(tmp_path):
     assert after.normaliser.stats() == before.normaliser.stats()  # frozen: not updated
 
 
+def test_a_frozen_normaliser_with_a_constant_feature_says_the_learner_will_not_see_it(
+        tmp_path, capsys):
+    env = gym.make("Pendulum-v1")
+    actor = Actor(3, 1, (16, 16), env.action_space.low, env.action_space.high)
+    norm = {"mean": [0.1, 1.0, 0.3], "var": [0.5, 0.0, 2.0], "count": 1000.0}
+    path = save_policy(tmp_path / "init.pt", actor, norm,
+                       {"observation_fields": ["cos", "sin_never_moved", "rate"]})
+    cfg = TD3Config(**TINY, warmup=0, warmup_unit="steps", normalize_obs=True,
+                    freeze_obs_normaliser=True)
+    tcfg = TrainConfig(total_steps=20, validation_every_episodes=0, progress=False)
+    train("Pendulum-v1", cfg, tmp_path / "run", train_config=tcfg, init_policy=path)
+    err = capsys.readouterr().err
+    assert "holds sin_never_moved at 0" in err and "freeze_obs_normaliser = false" in err
+    assert "cos" not in err.split("holds")[1].split("at 0")[0]
+
+
 def test_without_freeze_the_normaliser_keeps_learning(tmp_path):
     path = _pendulum_policy(tmp_path / "init.pt")
     cfg = TD3Config(**TINY, warmup=0, warmup_unit="steps", normalize_obs=True)
