@@ -294,8 +294,12 @@ class ObsNormaliser:
 
     def inv_std(self) -> np.ndarray:
         """``1/std`` per feature; 0 for a feature constant in the data (``OBS_VAR_EPS``)."""
-        informative = self.var >= OBS_VAR_EPS
-        return np.where(informative, 1.0 / np.sqrt(np.where(informative, self.var, 1.0)), 0.0)
+        cached = getattr(self, "_inv_std", None)
+        if cached is None or cached[0] is not self.var:  # update/load replace the array
+            informative = self.var >= OBS_VAR_EPS
+            inv = np.where(informative, 1.0 / np.sqrt(np.where(informative, self.var, 1.0)), 0.0)
+            self._inv_std = cached = (self.var, inv)
+        return cached[1]
 
     def torch_params(self, device: torch.device | str) -> tuple[torch.Tensor, torch.Tensor]:
         """``(mean, 1/std)`` as float32 tensors on ``device``."""
