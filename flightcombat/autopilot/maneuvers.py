@@ -726,6 +726,11 @@ class DragAcePilot(SplitSAcePilot):
     and 243 of 300 where 244 (docs/f16_td3_log.md, "Dragging a threat out beyond gun range").
     The speed tell is the expert's own configured limit: an opponent that holds some other
     limit is never told apart, and is run from at every threat after the first 20 s.
+
+    The figures above, and those of the pilots it builds on, were measured on the clone
+    before 98c8ab8, whose health and ammunition inputs saturated once shots were fired.
+    Against the clone as it learned, blocks 3-6: 311 of 400, where ``ace_split_s`` 303
+    (docs/f16_td3_log.md, "Inputs the clone never saw").
     """
 
     name = "ace_drag"
