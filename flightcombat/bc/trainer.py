@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from flightcombat.config import check_range, from_dict
-from flightcombat.td3.networks import OBS_VAR_EPS, Actor, ObsNormaliser
+from flightcombat.td3.networks import Actor, ObsNormaliser
 
 
 @dataclass
@@ -73,15 +73,6 @@ class BCResult:
     @property
     def epochs(self) -> int:
         return len(self.history)
-
-
-def constant_features(obs: np.ndarray, fields: list[str]) -> list[str]:
-    """The fields of ``obs`` (N, len(fields)) that never vary: the normaliser holds them at 0,
-    so a clone cannot react to them, whatever they read later (``OBS_VAR_EPS``)."""
-    obs = np.asarray(obs, dtype=np.float64)
-    if obs.ndim != 2 or obs.shape[1] != len(fields):
-        raise ValueError(f"obs {obs.shape} does not fit {len(fields)} fields")
-    return [f for f, v in zip(fields, obs.var(axis=0), strict=True) if v < OBS_VAR_EPS]
 
 
 #: The gun zone of :func:`gun_zone_weights`: inside the gun's longest range (the f16 profile's

@@ -99,7 +99,6 @@ def run(args: argparse.Namespace) -> int:
     from flightcombat.bc.trainer import (
         GUN_ZONE_MAX_ANGLE_DEG,
         BCConfig,
-        constant_features,
         gun_zone_weights,
         train_bc,
     )
@@ -135,11 +134,6 @@ def run(args: argparse.Namespace) -> int:
         f"{args.demos}: {demos.n_transitions} transitions, {demos.n_episodes} episodes,"
         f" preset {preset!r}"
     )
-    constant = constant_features(demos.observations, fields)
-    if constant:
-        print(f"note: the demonstrations never vary {', '.join(constant)}: the clone holds"
-              " them at their training value and will not react to them (demonstrations"
-              " against opponents that change them would teach it)")
 
     bar = tqdm(total=bc_cfg.max_epochs, desc="bc", unit="epoch", dynamic_ncols=True)
 
@@ -181,6 +175,12 @@ def run(args: argparse.Namespace) -> int:
         )
     bar.close()
     train_s = time.perf_counter() - t0
+    # The clone's own normaliser (its training episodes) decides what it cannot react to.
+    constant = [fields[i] for i in clone.normaliser.constant_features()]
+    if constant:
+        print(f"note: the demonstrations never vary {', '.join(constant)}: the clone holds"
+              " them at their training value and will not react to them (demonstrations"
+              " against opponents that change them would teach it)")
 
     metadata = {
         **observation_metadata(preset),

@@ -263,6 +263,7 @@ class ObsNormaliser:
         self.mean = np.zeros(self.dim, dtype=np.float64)
         self.var = np.ones(self.dim, dtype=np.float64)
         self.count = 0.0
+        self._inv_std: tuple[np.ndarray, np.ndarray] | None = None  # (the var it is of, 1/std)
 
     def update(self, x: np.ndarray) -> None:
         x = np.asarray(x, dtype=np.float64).reshape(-1, self.dim)
@@ -294,12 +295,16 @@ class ObsNormaliser:
 
     def inv_std(self) -> np.ndarray:
         """``1/std`` per feature; 0 for a feature constant in the data (``OBS_VAR_EPS``)."""
-        cached = getattr(self, "_inv_std", None)
+        cached = self._inv_std
         if cached is None or cached[0] is not self.var:  # update/load replace the array
             informative = self.var >= OBS_VAR_EPS
             inv = np.where(informative, 1.0 / np.sqrt(np.where(informative, self.var, 1.0)), 0.0)
             self._inv_std = cached = (self.var, inv)
         return cached[1]
+
+    def constant_features(self) -> np.ndarray:
+        """Indices of the features held at 0: constant in the data (``OBS_VAR_EPS``)."""
+        return np.flatnonzero(self.inv_std() == 0.0)
 
     def torch_params(self, device: torch.device | str) -> tuple[torch.Tensor, torch.Tensor]:
         """``(mean, 1/std)`` as float32 tensors on ``device``."""

@@ -419,7 +419,7 @@ class _Trainer:
             # The frozen statistics hold these at 0 for the whole run (OBS_VAR_EPS).
             names = policy.metadata.get("observation_fields") or []
             constant = [names[i] if i < len(names) else f"#{i}"
-                        for i in np.flatnonzero(policy.normaliser.inv_std() == 0.0)]
+                        for i in policy.normaliser.constant_features()]
             if constant:
                 print(f"note: {source}'s frozen normaliser holds {', '.join(constant)} at 0"
                       " (constant in the data it was made from): the learner will not see"

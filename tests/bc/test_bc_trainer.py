@@ -72,10 +72,12 @@ def test_bad_inputs_are_clear_errors(demos):
         BCConfig(learning_rate=0.0)
 
 
-def test_constant_features_names_the_fields_that_never_vary():
-    from flightcombat.bc.trainer import constant_features
-
-    obs = np.column_stack([np.linspace(0, 1, 50), np.ones(50), np.zeros(50)])
-    assert constant_features(obs, ["a", "b", "c"]) == ["b", "c"]
-    with pytest.raises(ValueError, match="does not fit 2 fields"):
-        constant_features(obs, ["a", "b"])
+def test_the_clone_normaliser_names_the_features_that_never_vary(demos):
+    obs, act, ep = demos
+    obs = obs.copy()
+    obs[:, 1] = 1.0
+    obs[:, 2] = 0.0
+    result = train_bc(obs, act, ep, BCConfig(max_epochs=1, hidden_sizes=(8,)))
+    constant = set(result.normaliser.constant_features().tolist())
+    assert {1, 2} <= constant
+    assert 0 not in constant and np.var(obs[:, 0]) > 0  # a feature that varies is kept

@@ -72,6 +72,7 @@ def test_a_feature_constant_in_the_data_is_held_at_zero_not_saturated():
     norm = ObsNormaliser(3)
     norm.update(data)
     assert norm.var[1] == 0.0
+    assert norm.constant_features().tolist() == [1]
     moved = np.array([[0.3, 0.5, -0.2]])
     out = norm.normalise_np(moved)
     assert out[0, 1] == 0.0
