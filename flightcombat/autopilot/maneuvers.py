@@ -41,6 +41,10 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 |                 | gun range while the opponent may be no       | weights it wins 488 of  |
 |                 | expert (:class:`DragAcePilot`)               | 600 (blocks 3-8;        |
 |                 |                                              | `ace_split_s` 491)      |
+| `ace_low`       | `ace_drag`, fighting lower after the switch, | under the main job's    |
+|                 | which a target's roll jerk also sets         | weights 319 of 400      |
+|                 | (:class:`LowAcePilot`)                       | (blocks 3-6; `ace_drag` |
+|                 |                                              | 320)                    |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
 the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
@@ -784,6 +788,49 @@ class DragAcePilot(SplitSAcePilot):
         return "extend", along_track(view, -self.DRAG_DIVE_DEG * DEG_TO_RAD)
 
 
+class LowAcePilot(DragAcePilot):
+    """``ace_drag``, told the clone sooner and fighting it lower: a target whose roll rate
+    changes by more than ``ROLL_JERK_SEEN_RPS`` from one decision to the next sets the
+    over-stress switch (the clone rules: the downhill fight, the extension, the split-S, the
+    run at every threat), as a pull past ``OVERSTRESS_SEEN_G`` does; and after the switch
+    the lead and lag aims are tilted down lower (``DOWNHILL_STAGES``: 25 deg above 2.5 km,
+    15 deg above 1.5 km, where ``ace_drag`` tilts 25 deg above 3.5 km and 10 deg above 2 km).
+
+    Why: against the clone as it learned (since 98c8ab8) its over-stress comes late, and a
+    fight taken lower ends more often with it at the hard deck or broken pulling out. With
+    the clone known from the first second (a scratch oracle) and these stages, the main
+    job's weights won 675 of 800 fights on seed blocks 3-10 where ``ace_drag`` 638. The
+    clone's aileron is a network's, and jerks: in the first 5 s of 44 of 100 fights (block
+    3) its roll rate changed by more than 0.5 rad/s in one 0.1 s decision. The expert's roll
+    loop never did in 100 whole fights (its largest 0.486 rad/s).
+
+    Measured under the main job's tactics weights, against the clone, 100 fights of 180 s a
+    block: 324 of 400 on blocks 3-6 (chosen there; ``ace_drag`` 311), 335 on blocks 7-10
+    (327) and 317 on blocks 11-14 (305); against the expert 319 of 400 on blocks 3-6 (320).
+    The lower stages without the new tell: 318 on blocks 3-6; the tell with ``ace_drag``'s
+    stages: 310 (docs/f16_td3_log.md, "Where the clone's damage is dealt ...").
+    """
+
+    name = "ace_low"
+    DOWNHILL_STAGES: tuple[tuple[float, float], ...] = ((2500.0, -25.0), (1500.0, -15.0))
+    #: A target roll rate changing by more than this (rad/s) between two decisions (0.1 s at
+    #: the env's 10 Hz) is no expert: the clone rules from then on.
+    ROLL_JERK_SEEN_RPS = 0.55
+    _last_target_roll_rate_rps: float | None = None
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self._last_target_roll_rate_rps = None
+
+    def _expert_aim(self, view: SeatView) -> tuple[str, Aim]:
+        p = view.target.roll_rate_rps
+        last = self._last_target_roll_rate_rps
+        if last is not None and abs(p - last) > self.ROLL_JERK_SEEN_RPS:
+            self._overstress_seen = True
+        self._last_target_roll_rate_rps = p
+        return super()._expert_aim(view)
+
+
 #: The maneuver library by opponent name (``flightcombat.envs.OPPONENTS`` registers them).
 MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ap_straight": StraightPilot,
@@ -797,6 +844,7 @@ MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ace_adaptive": AdaptiveAcePilot,
     "ace_split_s": SplitSAcePilot,
     "ace_drag": DragAcePilot,
+    "ace_low": LowAcePilot,
 }
 
 __all__ = [
@@ -811,6 +859,7 @@ __all__ = [
     "AutopilotPilot",
     "ClimbPilot",
     "LevelTurnPilot",
+    "LowAcePilot",
     "PursuitExpert",
     "SplitSAcePilot",
     "StraightPilot",

@@ -2,6 +2,7 @@
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -13,6 +14,7 @@ from flightcombat.autopilot.maneuvers import (
     DownhillAcePilot,
     DragAcePilot,
     ExtendingAcePilot,
+    LowAcePilot,
     PursuitExpert,
     SplitSAcePilot,
 )
@@ -20,6 +22,8 @@ from flightcombat.envs import make_opponent
 from flightcombat.jsbsim_env.engagement import DogfightConfig, Engagement
 from flightcombat.jsbsim_env.profiles import load_profile
 from flightcombat.jsbsim_env.runner import fly_engagement
+
+CLONE = Path(__file__).resolve().parents[2] / "models" / "bc_opponent.pt"
 
 #: Held-out starts of ``flightcombat eval`` (seeds 10000.., the four geometries in turn).
 STARTS = ("offensive", "neutral", "defensive", "head_on")
@@ -302,3 +306,78 @@ def test_ace_drag_stops_running_from_an_attacker_held_at_the_expert_speed_limit(
     assert drag._expert_aim(at(0.1, 250.0))[0] == "extend"  # known: the opening too
     assert drag._expert_aim(at(0.2, 250.0, range_m=1_000.0)) == split_s._expert_aim(
         at(0.2, 250.0, range_m=1_000.0))
+
+
+def _rolling(view, roll_rate_rps: float, load_factor_g: float = 1.0):
+    return dataclasses.replace(view, target=dataclasses.replace(
+        view.target, roll_rate_rps=roll_rate_rps, load_factor_g=load_factor_g))
+
+
+def test_ace_low_takes_a_target_roll_jerk_for_the_switch():
+    """A target roll rate that changes by more than ``ROLL_JERK_SEEN_RPS`` between two
+    decisions sets the over-stress switch (to the next reset); a smaller change does not,
+    and until it is set the aim is ``ace_drag``'s."""
+    eng = Engagement(DogfightConfig())
+    eng.reset(np.random.default_rng(10_000), kind="offensive")
+    level = _at_altitudes(eng.views[0], 5_000.0, 5_000.0)
+    low, drag = _prepared(level, LowAcePilot, DragAcePilot)
+    jerk = LowAcePilot.ROLL_JERK_SEEN_RPS
+    for p in (0.0, jerk - 0.01, 0.0, -(jerk - 0.02)):
+        view = _rolling(level, p)
+        assert low._expert_aim(view) == drag._expert_aim(view)
+    assert not low._overstress_seen
+    mode, aim = low._expert_aim(_rolling(level, 0.04))  # a change of 0.56 rad/s in 0.1 s
+    assert low._overstress_seen and mode == "lead"
+    assert aim != drag._expert_aim(_rolling(level, 0.04))[1]
+    low.reset(0)
+    assert not low._overstress_seen
+    # The first decision after a reset has no last roll rate to jump from.
+    low._expert_aim(_rolling(level, 2.0))
+    assert not low._overstress_seen
+    assert isinstance(make_opponent("ace_low"), LowAcePilot)
+
+
+def test_ace_low_fights_lower_after_the_switch():
+    """After the switch the lead aim is tilted 15 deg down above 1.5 km and 25 deg above
+    2.5 km, where ``ace_drag`` tilts 10 deg above 2 km and 25 deg above 3.5 km."""
+    eng = Engagement(DogfightConfig())
+    eng.reset(np.random.default_rng(10_000), kind="offensive")
+    tilts = {}
+    for altitude_m in (1_800.0, 2_200.0, 3_000.0, 5_000.0):
+        level = _at_altitudes(eng.views[0], altitude_m, altitude_m)
+        over_stressing = _rolling(level, 0.0, AdaptiveAcePilot.OVERSTRESS_SEEN_G + 0.1)
+        low, drag, ace = _prepared(level, LowAcePilot, DragAcePilot, AcePilot)
+        ace_elevation = _elevation_deg(ace._expert_aim(level)[1])
+        tilts[altitude_m] = tuple(
+            round(_elevation_deg(p._expert_aim(over_stressing)[1]) - ace_elevation, 6)
+            for p in (low, drag))
+    assert tilts == {1_800.0: (-15.0, 0.0), 2_200.0: (-15.0, -10.0),
+                     3_000.0: (-25.0, -10.0), 5_000.0: (-25.0, -25.0)}, tilts
+
+
+def _max_target_roll_jerk_rps(red, seed: int, start: str, duration_s: float) -> float:
+    """The largest change of ``red``'s roll rate between two decisions, seen by an
+    ``ace_low`` blue in one fight."""
+    last, jerk = [None], [0.0]
+
+    def on_step(e):
+        p = e.views[0].target.roll_rate_rps
+        if last[0] is not None:
+            jerk[0] = max(jerk[0], abs(p - last[0]))
+        last[0] = p
+
+    fly_engagement(LowAcePilot(), red, DogfightConfig(max_duration_s=duration_s), seed=seed,
+                   start=start, on_step=on_step)
+    return jerk[0]
+
+
+def test_ace_low_roll_tell_tells_the_clone_from_the_expert():
+    """Flown for real: the expert's roll loop never jerks past the tell in these fights
+    (measured: at most 0.38 rad/s), the shipped clone's aileron does in its first seconds
+    (0.66 and 0.78 rad/s in two of these four 5 s openings)."""
+    expert = [_max_target_roll_jerk_rps(PursuitExpert(), 10_000 + i, STARTS[i], 60.0)
+              for i in range(4)]
+    assert max(expert) < LowAcePilot.ROLL_JERK_SEEN_RPS, expert
+    clone = [_max_target_roll_jerk_rps(make_opponent(f"policy:{CLONE}"),
+                                       10_000 + i, STARTS[i], 5.0) for i in range(4)]
+    assert max(clone) > LowAcePilot.ROLL_JERK_SEEN_RPS, clone

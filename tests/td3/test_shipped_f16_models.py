@@ -18,7 +18,8 @@ MODELS = Path(__file__).resolve().parents[2] / "models"
 CARDS = ["td3_f16.json", "td3_f16_gunnery.json", "td3_f16_residual.json", "td3_f16_tactics.json",
          "td3_f16_tactics_unprotected.json", "td3_f16_tactics_extend.json",
          "td3_f16_tactics_downhill.json", "td3_f16_tactics_adaptive.json",
-         "td3_f16_tactics_split_s.json", "td3_f16_tactics_drag.json"]
+         "td3_f16_tactics_split_s.json", "td3_f16_tactics_drag.json",
+         "td3_f16_tactics_low.json"]
 
 
 @pytest.mark.parametrize("card_name", CARDS)
