@@ -806,7 +806,8 @@ class LowAcePilot(DragAcePilot):
 
     Measured under the main job's tactics weights, against the clone, 100 fights of 180 s a
     block: 324 of 400 on blocks 3-6 (chosen there; ``ace_drag`` 311), 335 on blocks 7-10
-    (327) and 317 on blocks 11-14 (305); against the expert 319 of 400 on blocks 3-6 (320).
+    (327) and 317 on blocks 11-14 (305); against the expert 319 of 400 on blocks 3-6 (320)
+    and 330 on blocks 7-10 (330).
     The lower stages without the new tell: 318 on blocks 3-6; the tell with ``ace_drag``'s
     stages: 310 (docs/f16_td3_log.md, "Where the clone's damage is dealt ...").
     """
