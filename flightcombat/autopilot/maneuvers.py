@@ -790,11 +790,12 @@ class DragAcePilot(SplitSAcePilot):
 
 class LowAcePilot(DragAcePilot):
     """``ace_drag``, told the clone sooner and fighting it lower: a target whose roll rate
-    changes by more than ``ROLL_JERK_SEEN_RPS`` from one decision to the next sets the
-    over-stress switch (the clone rules: the downhill fight, the extension, the split-S, the
-    run at every threat), as a pull past ``OVERSTRESS_SEEN_G`` does; and after the switch
-    the lead and lag aims are tilted down lower (``DOWNHILL_STAGES``: 25 deg above 2.5 km,
-    15 deg above 1.5 km, where ``ace_drag`` tilts 25 deg above 3.5 km and 10 deg above 2 km).
+    changes by more than ``ROLL_JERK_SEEN_RPS`` within ``ROLL_JERK_WINDOW_S`` (one decision
+    at the env's 10 Hz) sets the over-stress switch (the clone rules: the downhill fight, the
+    extension, the split-S, the run at every threat), as a pull past ``OVERSTRESS_SEEN_G``
+    does; and after the switch the lead and lag aims are tilted down lower
+    (``DOWNHILL_STAGES``: 25 deg above 2.5 km, 15 deg above 1.5 km, where ``ace_drag`` tilts
+    25 deg above 3.5 km and 10 deg above 2 km).
 
     Why: against the clone as it learned (since 98c8ab8) its over-stress comes late, and a
     fight taken lower ends more often with it at the hard deck or broken pulling out. With
@@ -803,6 +804,11 @@ class LowAcePilot(DragAcePilot):
     clone's aileron is a network's, and jerks: in the first 5 s of 44 of 100 fights (block
     3) its roll rate changed by more than 0.5 rad/s in one 0.1 s decision. The expert's roll
     loop never did in 100 whole fights (its largest 0.486 rad/s).
+
+    The tell is a roll acceleration, so that it means the same at any decision rate: the
+    roll rate now against the newest one seen at least ``ROLL_JERK_WINDOW_S`` before, the
+    threshold scaled up with that span where decisions are further apart. At 10 Hz that is
+    the last decision's and the threshold itself; at 20 Hz the one two decisions back.
 
     Measured under the main job's tactics weights, against the clone, 100 fights of 180 s a
     block: 324 of 400 on blocks 3-6 (chosen there; ``ace_drag`` 311), 335 on blocks 7-10
@@ -814,21 +820,42 @@ class LowAcePilot(DragAcePilot):
 
     name = "ace_low"
     DOWNHILL_STAGES: tuple[tuple[float, float], ...] = ((2500.0, -25.0), (1500.0, -15.0))
-    #: A target roll rate changing by more than this (rad/s) between two decisions (0.1 s at
-    #: the env's 10 Hz) is no expert: the clone rules from then on.
+    #: A target roll rate changing by more than this (rad/s) within ``ROLL_JERK_WINDOW_S``
+    #: (5.5 rad/s^2) is no expert: the clone rules from then on.
     ROLL_JERK_SEEN_RPS = 0.55
-    _last_target_roll_rate_rps: float | None = None
+    ROLL_JERK_WINDOW_S = 0.1
+    #: Tolerance on the window, for decision times that are sums of floating-point steps.
+    _WINDOW_TOLERANCE_S = 1e-6
+
+    def __init__(self, config: AutopilotConfig | None = None, dt_s: float | None = None) -> None:
+        super().__init__(config, dt_s)
+        #: (time (s), the target's roll rate (rad/s)): the newest seen a window ago, and on.
+        self._target_roll_rates: list[tuple[float, float]] = []
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
-        self._last_target_roll_rate_rps = None
+        self._target_roll_rates = []
+
+    def _roll_jerk_seen(self, time_s: float, roll_rate_rps: float) -> bool:
+        """Whether the target's roll rate changed past the tell since the newest rate seen
+        at least a window ago; keeps that rate and the ones after it for the next call."""
+        history = self._target_roll_rates
+        window_s = self.ROLL_JERK_WINDOW_S - self._WINDOW_TOLERANCE_S
+        then = next((i for i in range(len(history) - 1, -1, -1)
+                     if time_s - history[i][0] >= window_s), None)
+        seen = False
+        if then is not None:
+            then_s, then_rps = history[then]
+            span = max(1.0, (time_s - then_s - self._WINDOW_TOLERANCE_S)
+                       / self.ROLL_JERK_WINDOW_S)
+            seen = abs(roll_rate_rps - then_rps) > self.ROLL_JERK_SEEN_RPS * span
+            del history[:then]
+        history.append((time_s, roll_rate_rps))
+        return seen
 
     def _expert_aim(self, view: SeatView) -> tuple[str, Aim]:
-        p = view.target.roll_rate_rps
-        last = self._last_target_roll_rate_rps
-        if last is not None and abs(p - last) > self.ROLL_JERK_SEEN_RPS:
+        if self._roll_jerk_seen(view.time_s, view.target.roll_rate_rps):
             self._overstress_seen = True
-        self._last_target_roll_rate_rps = p
         return super()._expert_aim(view)
 
 

@@ -5,6 +5,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from flightcombat.autopilot.config import autopilot_config
 from flightcombat.autopilot.maneuvers import (
@@ -308,33 +309,63 @@ def test_ace_drag_stops_running_from_an_attacker_held_at_the_expert_speed_limit(
         at(0.2, 250.0, range_m=1_000.0))
 
 
-def _rolling(view, roll_rate_rps: float, load_factor_g: float = 1.0):
-    return dataclasses.replace(view, target=dataclasses.replace(
+def _rolling(view, roll_rate_rps: float, load_factor_g: float = 1.0,
+             time_s: float | None = None):
+    view = dataclasses.replace(view, target=dataclasses.replace(
         view.target, roll_rate_rps=roll_rate_rps, load_factor_g=load_factor_g))
+    return view if time_s is None else dataclasses.replace(view, time_s=time_s)
 
 
 def test_ace_low_takes_a_target_roll_jerk_for_the_switch():
     """A target roll rate that changes by more than ``ROLL_JERK_SEEN_RPS`` between two
-    decisions sets the over-stress switch (to the next reset); a smaller change does not,
-    and until it is set the aim is ``ace_drag``'s."""
+    decisions 0.1 s apart sets the over-stress switch (to the next reset); a smaller change
+    does not, and until it is set the aim is ``ace_drag``'s."""
     eng = Engagement(DogfightConfig())
     eng.reset(np.random.default_rng(10_000), kind="offensive")
     level = _at_altitudes(eng.views[0], 5_000.0, 5_000.0)
     low, drag = _prepared(level, LowAcePilot, DragAcePilot)
     jerk = LowAcePilot.ROLL_JERK_SEEN_RPS
-    for p in (0.0, jerk - 0.01, 0.0, -(jerk - 0.02)):
-        view = _rolling(level, p)
+    t0 = level.time_s
+    for k, p in enumerate((0.0, jerk - 0.01, 0.0, -(jerk - 0.02))):
+        view = _rolling(level, p, time_s=t0 + 0.1 * k)
         assert low._expert_aim(view) == drag._expert_aim(view)
     assert not low._overstress_seen
-    mode, aim = low._expert_aim(_rolling(level, 0.04))  # a change of 0.56 rad/s in 0.1 s
+    view = _rolling(level, 0.04, time_s=t0 + 0.4)  # a change of 0.56 rad/s in 0.1 s
+    mode, aim = low._expert_aim(view)
     assert low._overstress_seen and mode == "lead"
-    assert aim != drag._expert_aim(_rolling(level, 0.04))[1]
+    assert aim != drag._expert_aim(view)[1]
     low.reset(0)
     assert not low._overstress_seen
-    # The first decision after a reset has no last roll rate to jump from.
-    low._expert_aim(_rolling(level, 2.0))
+    # The first decision after a reset has no earlier roll rate to jump from.
+    low._expert_aim(_rolling(level, 2.0, time_s=t0))
     assert not low._overstress_seen
     assert isinstance(make_opponent("ace_low"), LowAcePilot)
+
+
+@pytest.mark.parametrize("decision_rate_hz", [20.0, 5.0])
+def test_ace_low_roll_tell_is_a_roll_acceleration_at_any_decision_rate(decision_rate_hz):
+    """The tell is the roll rate's change over at least 0.1 s, its threshold scaled up with
+    the span (5.5 rad/s^2): at 20 Hz two steps of 0.3 rad/s set it (0.6 in 0.1 s) where one
+    of 0.35 that comes straight back does not; at 5 Hz a change of 0.6 rad/s between two
+    decisions (3 rad/s^2) does not, and 1.2 (6 rad/s^2) does."""
+    eng = Engagement(DogfightConfig(decision_rate_hz=decision_rate_hz))
+    eng.reset(np.random.default_rng(10_000), kind="offensive")
+    level = _at_altitudes(eng.views[0], 5_000.0, 5_000.0)
+    dt, t0 = 1.0 / decision_rate_hz, level.time_s
+
+    def seen_after(rates_rps) -> bool:
+        (low,) = _prepared(level, LowAcePilot)
+        for k, p in enumerate(rates_rps):
+            low._expert_aim(_rolling(level, p, time_s=t0 + dt * k))
+        return low._overstress_seen
+
+    if decision_rate_hz == 20.0:
+        assert not seen_after([0.0, 0.35, 0.0, 0.35, 0.0, 0.35])
+        assert not seen_after([0.0, 0.25, 0.5, 0.75, 1.0])  # 5 rad/s^2: under the tell
+        assert seen_after([0.0, 0.3, 0.6])
+    else:
+        assert not seen_after([0.0, 0.6, 1.2, 0.6])
+        assert seen_after([0.0, 1.2])
 
 
 def test_ace_low_fights_lower_after_the_switch():
