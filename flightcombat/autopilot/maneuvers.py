@@ -190,6 +190,17 @@ class AutopilotPilot:
                 self.autopilot.reset(integral)
 
 
+def _straight_and_level(pilot: StraightPilot | BreakTurnPilot, view: SeatView) -> np.ndarray:
+    """Hold the heading, altitude and speed ``pilot`` noted at its start (PID holds, behind
+    the protections)."""
+    s = view.own
+    ap = pilot.autopilot
+    bank = ap.outer.bank_for_heading(s, pilot.heading_rad)
+    roll_error, n = ap.outer.hold(s, bank, pilot.altitude_m)
+    cmd, _ = pilot.protected(view, SteeringCommand(roll_error, n))
+    return ap.fly(s, cmd.roll_error_rad, cmd.load_factor_g, speed_mps=pilot.speed_mps)
+
+
 class StraightPilot(AutopilotPilot):
     """Straight and level at the start altitude, heading and speed (PID holds)."""
 
@@ -200,12 +211,7 @@ class StraightPilot(AutopilotPilot):
         self.heading_rad, self.altitude_m, self.speed_mps = s.yaw_rad, s.altitude_m, s.airspeed_mps
 
     def fly(self, view: SeatView) -> np.ndarray:
-        s = view.own
-        ap = self.autopilot
-        bank = ap.outer.bank_for_heading(s, self.heading_rad)
-        roll_error, n = ap.outer.hold(s, bank, self.altitude_m)
-        cmd, _ = self.protected(view, SteeringCommand(roll_error, n))
-        return ap.fly(s, cmd.roll_error_rad, cmd.load_factor_g, speed_mps=self.speed_mps)
+        return _straight_and_level(self, view)
 
 
 class LevelTurnPilot(AutopilotPilot):
@@ -469,12 +475,7 @@ class BreakTurnPilot(PursuitExpert):
             self.engaged = True
         if self.engaged:
             return super().fly(view)
-        s = view.own
-        ap = self.autopilot
-        bank = ap.outer.bank_for_heading(s, self.heading_rad)
-        roll_error, n = ap.outer.hold(s, bank, self.altitude_m)
-        cmd, _ = self.protected(view, SteeringCommand(roll_error, n))
-        return ap.fly(s, cmd.roll_error_rad, cmd.load_factor_g, speed_mps=self.speed_mps)
+        return _straight_and_level(self, view)
 
 
 class AcePilot(PursuitExpert):
