@@ -45,6 +45,10 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 |                 | which a target's roll jerk also sets         | weights 319 of 400      |
 |                 | (:class:`LowAcePilot`)                       | (blocks 3-6; `ace_drag` |
 |                 |                                              | 320)                    |
+| `ace_deep`      | `ace_low`, running from a threat lower and   | under the main job's    |
+|                 | closer once the target is known for no       | weights 319 of 400      |
+|                 | expert (:class:`DeepDragAcePilot`)           | (blocks 3-6; `ace_low`  |
+|                 |                                              | 319)                    |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
 the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
@@ -774,8 +778,9 @@ class DragAcePilot(SplitSAcePilot):
         if cas_mps > self.FAST_SEEN_CAS_MPS:
             self._fast_seen = True
         mode, aim = super()._expert_aim(view)
-        if (mode != "break" or view.geometry.range_m <= self.DRAG_MIN_RANGE_M
-                or view.own.altitude_m <= self.DRAG_MIN_ALTITUDE_M):
+        min_range_m, min_altitude_m = self._drag_limits()
+        if (mode != "break" or view.geometry.range_m <= min_range_m
+                or view.own.altitude_m <= min_altitude_m):
             self._cap_dwell_s = 0.0
             return mode, aim
         if not (self._fast_seen or self._overstress_seen):
@@ -787,6 +792,11 @@ class DragAcePilot(SplitSAcePilot):
                 self._capped_seen = True  # held at the expert's limit: the expert
                 return mode, aim
         return "extend", along_track(view, -self.DRAG_DIVE_DEG * DEG_TO_RAD)
+
+
+    def _drag_limits(self) -> tuple[float, float]:
+        """(range (m), altitude (m)) down to which the run lasts."""
+        return self.DRAG_MIN_RANGE_M, self.DRAG_MIN_ALTITUDE_M
 
 
 class LowAcePilot(DragAcePilot):
@@ -860,6 +870,52 @@ class LowAcePilot(DragAcePilot):
         return super()._expert_aim(view)
 
 
+class DeepDragAcePilot(LowAcePilot):
+    """``ace_low``, running deeper from an opponent it knows for no expert: once the target
+    has given itself away (seen past ``OVERSTRESS_SEEN_G`` or ``FAST_SEEN_CAS_MPS``, or the
+    roll tell) before a decision, that decision's run from a threat lasts down to
+    ``KNOWN_DRAG_MIN_ALTITUDE_M`` and in to ``KNOWN_DRAG_MIN_RANGE_M`` (``ace_drag``'s run:
+    1,500 m and 1,200 m, the gun's range). Before that, and against the expert, whom the
+    tells never take for the clone, it is ``ace_low``.
+
+    Why: the clone breaks itself chasing us. In the last 10 s of its over-g's it is behind
+    us in 53 % of the decisions, at ~300 m/s CAS: the run builds its speed, and it
+    over-stresses pulling in the merge that follows. A run that goes on lower and closer
+    builds more of it. The clone shoots less than the expert does (on blocks 3-6 ``ace_low``
+    lost 10 of 400 fights to it, 31 to the expert), so running on into the gun's outer
+    range costs little against it.
+
+    Measured under the main job's tactics weights, 100 fights of 180 s a block, against the
+    clone: 334 of 400 on blocks 3-6 (chosen there; ``ace_low`` 324), 343 on blocks 7-10
+    (335) and 329 on blocks 11-14 (317); against the expert 319 of 400 on blocks 3-6 (319)
+    and 330 on blocks 7-10 (330). Run so from every threat, known or not, it won 1,016 of
+    those 1,200 against the clone but 633 of 800 against the expert (649): the expert
+    shoots a target that runs inside 1,200 m (docs/f16_td3_log.md, "Running deeper from the
+    clone").
+    """
+
+    name = "ace_deep"
+    #: Once the opponent is known for no expert, the run lasts down to this altitude (m) ...
+    KNOWN_DRAG_MIN_ALTITUDE_M = 1000.0
+    #: ... and in to this range (m).
+    KNOWN_DRAG_MIN_RANGE_M = 900.0
+    _known_at_decision = False
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self._known_at_decision = False
+
+    def _expert_aim(self, view: SeatView) -> tuple[str, Aim]:
+        # What was known before this decision: its own tells count from the next one.
+        self._known_at_decision = self._fast_seen or self._overstress_seen
+        return super()._expert_aim(view)
+
+    def _drag_limits(self) -> tuple[float, float]:
+        if self._known_at_decision:
+            return self.KNOWN_DRAG_MIN_RANGE_M, self.KNOWN_DRAG_MIN_ALTITUDE_M
+        return super()._drag_limits()
+
+
 #: The maneuver library by opponent name (``flightcombat.envs.OPPONENTS`` registers them).
 MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ap_straight": StraightPilot,
@@ -874,6 +930,7 @@ MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ace_split_s": SplitSAcePilot,
     "ace_drag": DragAcePilot,
     "ace_low": LowAcePilot,
+    "ace_deep": DeepDragAcePilot,
 }
 
 __all__ = [
@@ -889,6 +946,7 @@ __all__ = [
     "ClimbPilot",
     "LevelTurnPilot",
     "LowAcePilot",
+    "DeepDragAcePilot",
     "PursuitExpert",
     "SplitSAcePilot",
     "StraightPilot",

@@ -12,6 +12,7 @@ from flightcombat.autopilot.maneuvers import (
     FULL_BURNER_CMD,
     AcePilot,
     AdaptiveAcePilot,
+    DeepDragAcePilot,
     DownhillAcePilot,
     DragAcePilot,
     ExtendingAcePilot,
@@ -384,6 +385,38 @@ def test_ace_low_fights_lower_after_the_switch():
             for p in (low, drag))
     assert tilts == {1_800.0: (-15.0, 0.0), 2_200.0: (-15.0, -10.0),
                      3_000.0: (-25.0, -10.0), 5_000.0: (-25.0, -25.0)}, tilts
+
+
+def test_ace_deep_runs_lower_and_closer_from_a_known_clone():
+    """Before the target gives itself away, ``ace_low``'s run (down to 1,500 m, in to the
+    gun's 1,200 m); once it has (seen past 330 m/s CAS on an earlier decision), the run goes
+    on down to 1,000 m and in to 900 m, and inside that it is ``ace_low``'s break."""
+    at = _drag_views()
+    between = (at(30.0, range_m=1_000.0), at(30.0, altitude_m=1_200.0))
+    for view in between:  # not known: ace_low's fight
+        deep, low = _prepared(view, DeepDragAcePilot, LowAcePilot)
+        assert deep._expert_aim(view) == low._expert_aim(view)
+        assert not _is_the_run(*deep._expert_aim(view), view)
+    fast = DeepDragAcePilot.FAST_SEEN_CAS_MPS + 10.0
+    for view in between:  # known from the decision before: the run
+        deep, low = _prepared(view, DeepDragAcePilot, LowAcePilot)
+        for pilot in (deep, low):
+            pilot._expert_aim(at(29.9, fast))
+        assert _is_the_run(*deep._expert_aim(view), view)
+        assert not _is_the_run(*low._expert_aim(view), view)
+    inside = at(30.0, range_m=DeepDragAcePilot.KNOWN_DRAG_MIN_RANGE_M - 50.0)
+    deep, low = _prepared(inside, DeepDragAcePilot, LowAcePilot)
+    for pilot in (deep, low):
+        pilot._expert_aim(at(29.9, fast))
+    assert deep._expert_aim(inside) == low._expert_aim(inside)
+    # A tell counts from the next decision: this one's limits are still ace_low's.
+    first = at(30.0, fast, range_m=1_000.0)
+    deep, low = _prepared(first, DeepDragAcePilot, LowAcePilot)
+    assert deep._expert_aim(first) == low._expert_aim(first)
+    assert deep._fast_seen
+    deep.reset(0)
+    assert not (deep._fast_seen or deep._known_at_decision)
+    assert isinstance(make_opponent("ace_deep"), DeepDragAcePilot)
 
 
 def _max_target_roll_jerk_rps(red, seed: int, start: str, duration_s: float) -> float:
