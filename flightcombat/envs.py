@@ -33,6 +33,7 @@ OPPONENTS: dict[str, Callable[[], Opponent] | str] = {
     "ace_drag": "flightcombat.autopilot.maneuvers:DragAcePilot",
     "ace_low": "flightcombat.autopilot.maneuvers:LowAcePilot",
     "ace_deep": "flightcombat.autopilot.maneuvers:DeepDragAcePilot",
+    "ace_close": "flightcombat.autopilot.maneuvers:CloseThreatAcePilot",
     # PID-flown versions of the two scripted pilots above (tighter holds; a 4 g turn).
     "ap_straight": "flightcombat.autopilot.maneuvers:StraightPilot",
     "ap_level_turn": "flightcombat.autopilot.maneuvers:LevelTurnPilot",

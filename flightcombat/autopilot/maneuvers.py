@@ -49,6 +49,10 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 |                 | closer once the target is known for no       | weights 319 of 400      |
 |                 | expert (:class:`DeepDragAcePilot`)           | (blocks 3-6; `ace_low`  |
 |                 |                                              | 319)                    |
+| `ace_close`     | `ace_deep`, taking an opponent known for no  | under the main job's    |
+|                 | expert for a threat only inside 2 km         | weights 319 of 400      |
+|                 | (:class:`CloseThreatAcePilot`)               | (blocks 3-6; `ace_deep` |
+|                 |                                              | 319)                    |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
 the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
@@ -916,6 +920,41 @@ class DeepDragAcePilot(LowAcePilot):
         return super()._drag_limits()
 
 
+class CloseThreatAcePilot(DeepDragAcePilot):
+    """``ace_deep``, taking an opponent it knows for no expert for a threat only inside
+    ``KNOWN_THREAT_RANGE_M`` (2 km; the pursuit's ``threat_range_m``, 3 km, before that and
+    against the expert): between 2 and 3 km such an opponent pointing at us is pursued, not
+    broken from, run from or split-S'd away from.
+
+    Why: against the clone every reaction to a threat at 2-3 km gave up the fight that
+    breaks it. Known for no expert, it won 355 of 400 fights on seed blocks 3-6 with the
+    threat at 2 km (``ace_deep`` 334), 352 at 2.5 km, 340 at 1.5 km, and 300 at 4 km (with 20
+    crashes of ours where 3); its draws fell from 171 of 1,200 to 110 (blocks 3-14), and its
+    wins rose at the hard deck (345 where 308), by over-g (477 where 461) and by the gun (230
+    where 224).
+
+    Measured under the main job's tactics weights, 100 fights of 180 s a block, against the
+    clone: 355 of 400 on blocks 3-6 (chosen there), 360 on blocks 7-10 (``ace_deep`` 343) and
+    352 on blocks 11-14 (329): 1,067 of 1,200 (88.9 %) where 1,006; against the expert, whom
+    the tells never take for the clone, 319 of 400 on blocks 3-6 and 330 on blocks 7-10, the
+    same fights as ``ace_deep``'s (docs/f16_td3_log.md, "Pursuing a known clone inside
+    3 km").
+    """
+
+    name = "ace_close"
+    #: Once the opponent is known for no expert, it is a threat only inside this range (m).
+    KNOWN_THREAT_RANGE_M = 2000.0
+
+    def threatened(self, view: SeatView) -> bool:
+        if not self._known_at_decision:
+            return super().threatened(view)
+        p = self.config.pursuit
+        g, tg = view.geometry, view.target_geometry
+        return (g.range_m < self.KNOWN_THREAT_RANGE_M
+                and tg.ata_rad < p.threat_ata_deg * DEG_TO_RAD
+                and g.gun_angle_rad > 0.5 * math.pi)
+
+
 #: The maneuver library by opponent name (``flightcombat.envs.OPPONENTS`` registers them).
 MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ap_straight": StraightPilot,
@@ -931,6 +970,7 @@ MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ace_drag": DragAcePilot,
     "ace_low": LowAcePilot,
     "ace_deep": DeepDragAcePilot,
+    "ace_close": CloseThreatAcePilot,
 }
 
 __all__ = [
@@ -947,6 +987,7 @@ __all__ = [
     "LevelTurnPilot",
     "LowAcePilot",
     "DeepDragAcePilot",
+    "CloseThreatAcePilot",
     "PursuitExpert",
     "SplitSAcePilot",
     "StraightPilot",

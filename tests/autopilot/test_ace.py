@@ -12,6 +12,7 @@ from flightcombat.autopilot.maneuvers import (
     FULL_BURNER_CMD,
     AcePilot,
     AdaptiveAcePilot,
+    CloseThreatAcePilot,
     DeepDragAcePilot,
     DownhillAcePilot,
     DragAcePilot,
@@ -417,6 +418,29 @@ def test_ace_deep_runs_lower_and_closer_from_a_known_clone():
     deep.reset(0)
     assert not (deep._fast_seen or deep._known_at_decision)
     assert isinstance(make_opponent("ace_deep"), DeepDragAcePilot)
+
+
+def test_ace_close_takes_a_known_clone_for_a_threat_only_inside_2_km():
+    """An attacker at 2.5 km behind us, its nose on us: a threat to ``ace_deep`` (the run) and
+    to ``ace_close`` while the attacker is not known; once it is known for no expert (seen
+    past 330 m/s CAS on an earlier decision), ``ace_close`` meets it as the pursuit does,
+    and inside 2 km it is ``ace_deep``'s threat again."""
+    at = _drag_views()
+    fast = CloseThreatAcePilot.FAST_SEEN_CAS_MPS + 10.0
+    outside = at(30.0, range_m=2_500.0)
+    close, deep = _prepared(outside, CloseThreatAcePilot, DeepDragAcePilot)
+    assert close._expert_aim(outside) == deep._expert_aim(outside)
+    assert _is_the_run(*close._expert_aim(outside), outside)
+    for view, same in ((outside, False),
+                       (at(30.0, range_m=CloseThreatAcePilot.KNOWN_THREAT_RANGE_M - 100.0), True)):
+        close, deep = _prepared(view, CloseThreatAcePilot, DeepDragAcePilot)
+        for pilot in (close, deep):
+            pilot._expert_aim(at(29.9, fast))
+        assert _is_the_run(*deep._expert_aim(view), view)
+        assert (close._expert_aim(view) == deep._expert_aim(view)) == same
+        # Not a threat: met as the pursuit meets it (here nose-on, a merge), not run from.
+        assert close._expert_aim(view)[0] in (("extend",) if same else ("merge", "lead", "lag"))
+    assert isinstance(make_opponent("ace_close"), CloseThreatAcePilot)
 
 
 def _max_target_roll_jerk_rps(red, seed: int, start: str, duration_s: float) -> float:
