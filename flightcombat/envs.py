@@ -34,6 +34,7 @@ OPPONENTS: dict[str, Callable[[], Opponent] | str] = {
     "ace_low": "flightcombat.autopilot.maneuvers:LowAcePilot",
     "ace_deep": "flightcombat.autopilot.maneuvers:DeepDragAcePilot",
     "ace_close": "flightcombat.autopilot.maneuvers:CloseThreatAcePilot",
+    "ace_early": "flightcombat.autopilot.maneuvers:EarlyTellAcePilot",
     # PID-flown versions of the two scripted pilots above (tighter holds; a 4 g turn).
     "ap_straight": "flightcombat.autopilot.maneuvers:StraightPilot",
     "ap_level_turn": "flightcombat.autopilot.maneuvers:LevelTurnPilot",

@@ -53,6 +53,10 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 |                 | expert for a threat only inside 2 km         | weights 319 of 400      |
 |                 | (:class:`CloseThreatAcePilot`)               | (blocks 3-6; `ace_deep` |
 |                 |                                              | 319)                    |
+| `ace_early`     | `ace_close`, its roll tell at 0.48 rad/s in  | under the main job's    |
+|                 | a fight's first 20 s                         | weights 319 of 400      |
+|                 | (:class:`EarlyTellAcePilot`)                 | (blocks 3-6; `ace_close`|
+|                 |                                              | 319)                    |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
 the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
@@ -863,10 +867,14 @@ class LowAcePilot(DragAcePilot):
             then_s, then_rps = history[then]
             span = max(1.0, (time_s - then_s - self._WINDOW_TOLERANCE_S)
                        / self.ROLL_JERK_WINDOW_S)
-            seen = abs(roll_rate_rps - then_rps) > self.ROLL_JERK_SEEN_RPS * span
+            seen = abs(roll_rate_rps - then_rps) > self._roll_jerk_threshold_rps(time_s) * span
             del history[:then]
         history.append((time_s, roll_rate_rps))
         return seen
+
+    def _roll_jerk_threshold_rps(self, time_s: float) -> float:
+        """The tell's roll-rate change (rad/s per ``ROLL_JERK_WINDOW_S``) at ``time_s``."""
+        return self.ROLL_JERK_SEEN_RPS
 
     def _expert_aim(self, view: SeatView) -> tuple[str, Aim]:
         if self._roll_jerk_seen(view.time_s, view.target.roll_rate_rps):
@@ -955,6 +963,40 @@ class CloseThreatAcePilot(DeepDragAcePilot):
                 and g.gun_angle_rad > 0.5 * math.pi)
 
 
+class EarlyTellAcePilot(CloseThreatAcePilot):
+    """``ace_close``, told the clone sooner: in a fight's first ``EARLY_TELL_S`` the roll
+    tell takes a change of ``EARLY_ROLL_JERK_SEEN_RPS`` (0.48 rad/s in 0.1 s; later, and in
+    ``ace_low``, 0.55).
+
+    Why: every rule since ``ace_deep`` acts only once the clone is known, and with the clone
+    known from the first second (a scratch oracle) ``ace_close``'s rules won 369 of 400 on
+    seed blocks 3-6 where the tells it has won 355. The expert's roll loop jerks least early
+    in a fight: in 1,000 fights (blocks 11-20) its largest change in the first 20 s was
+    0.440 rad/s (0.462 over whole fights; 0.486 the largest in 2,100). The clone's first 10 s
+    pass 0.48 in 217 of 400 fights (blocks 11-14), where 0.55 in 150.
+
+    Measured under the main job's tactics weights, 100 fights of 180 s a block: against the
+    clone 362 of 400 on blocks 3-6 (``ace_close`` 355), 363 on blocks 7-10 (360) and 362 on
+    blocks 11-14 (352): 1,087 of 1,200 (90.6 %) where 1,067; against the expert 319 on
+    blocks 3-6 and 330 on blocks 7-10, ``ace_close``'s fights. The env's scripted
+    ``level_turn`` rolls into its turn fast enough to set the early tell: on blocks 0-2 it
+    was killed 296 times in 300 where 297 (docs/f16_td3_log.md, "Pursuing a known clone
+    inside 3 km").
+    """
+
+    name = "ace_early"
+    #: In a fight's first this many seconds ...
+    EARLY_TELL_S = 20.0
+    #: ... the roll tell takes this change of the target's roll rate (rad/s in 0.1 s).
+    EARLY_ROLL_JERK_SEEN_RPS = 0.48
+
+    def _roll_jerk_threshold_rps(self, time_s: float) -> float:
+        start_s = self._first_time_s if self._first_time_s is not None else time_s
+        if time_s - start_s < self.EARLY_TELL_S:
+            return self.EARLY_ROLL_JERK_SEEN_RPS
+        return super()._roll_jerk_threshold_rps(time_s)
+
+
 #: The maneuver library by opponent name (``flightcombat.envs.OPPONENTS`` registers them).
 MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ap_straight": StraightPilot,
@@ -971,6 +1013,7 @@ MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ace_low": LowAcePilot,
     "ace_deep": DeepDragAcePilot,
     "ace_close": CloseThreatAcePilot,
+    "ace_early": EarlyTellAcePilot,
 }
 
 __all__ = [
@@ -988,6 +1031,7 @@ __all__ = [
     "LowAcePilot",
     "DeepDragAcePilot",
     "CloseThreatAcePilot",
+    "EarlyTellAcePilot",
     "PursuitExpert",
     "SplitSAcePilot",
     "StraightPilot",

@@ -16,6 +16,7 @@ from flightcombat.autopilot.maneuvers import (
     DeepDragAcePilot,
     DownhillAcePilot,
     DragAcePilot,
+    EarlyTellAcePilot,
     ExtendingAcePilot,
     LowAcePilot,
     PursuitExpert,
@@ -441,6 +442,29 @@ def test_ace_close_takes_a_known_clone_for_a_threat_only_inside_2_km():
         # Not a threat: met as the pursuit meets it (here nose-on, a merge), not run from.
         assert close._expert_aim(view)[0] in (("extend",) if same else ("merge", "lead", "lag"))
     assert isinstance(make_opponent("ace_close"), CloseThreatAcePilot)
+
+
+def test_ace_early_takes_a_smaller_roll_jerk_in_the_first_20_s():
+    """A target roll rate changing by 0.5 rad/s in 0.1 s sets ``ace_early``'s switch in the
+    fight's first 20 s, not later; ``ace_close``'s (0.55) at neither; 0.45 never."""
+    eng = Engagement(DogfightConfig())
+    eng.reset(np.random.default_rng(10_000), kind="offensive")
+    level = _at_altitudes(eng.views[0], 5_000.0, 5_000.0)
+    t0 = level.time_s
+
+    def seen(pilot_type, change_rps: float, after_s: float) -> bool:
+        (pilot,) = _prepared(_rolling(level, 0.0, time_s=t0), pilot_type)
+        pilot._expert_aim(_rolling(level, 0.0, time_s=t0 + after_s))
+        pilot._expert_aim(_rolling(level, change_rps, time_s=t0 + after_s + 0.1))
+        return pilot._overstress_seen
+
+    early = EarlyTellAcePilot.EARLY_TELL_S
+    assert seen(EarlyTellAcePilot, 0.5, 1.0) and seen(EarlyTellAcePilot, 0.5, early - 1.0)
+    assert not seen(EarlyTellAcePilot, 0.5, early + 1.0)
+    assert seen(EarlyTellAcePilot, 0.6, early + 1.0)
+    assert not seen(EarlyTellAcePilot, 0.45, 1.0)
+    assert not seen(CloseThreatAcePilot, 0.5, 1.0)
+    assert isinstance(make_opponent("ace_early"), EarlyTellAcePilot)
 
 
 def _max_target_roll_jerk_rps(red, seed: int, start: str, duration_s: float) -> float:
