@@ -382,8 +382,12 @@ class PursuitExpert(AutopilotPilot):
         ``threat_range_m`` and pointing at us (its ATA on us below ``threat_ata_deg``)."""
         p = self.config.pursuit
         g, tg = view.geometry, view.target_geometry
-        return (g.range_m < p.threat_range_m and tg.ata_rad < p.threat_ata_deg * DEG_TO_RAD
+        return (g.range_m < self._threat_range_m() and tg.ata_rad < p.threat_ata_deg * DEG_TO_RAD
                 and g.gun_angle_rad > 0.5 * math.pi)
+
+    def _threat_range_m(self) -> float:
+        """The range (m) inside which an opponent pointing at us is a threat."""
+        return self.config.pursuit.threat_range_m
 
     def choose_aim(self, view: SeatView) -> tuple[str, Aim]:
         mode, aim = self._expert_aim(view)
@@ -801,7 +805,6 @@ class DragAcePilot(SplitSAcePilot):
                 return mode, aim
         return "extend", along_track(view, -self.DRAG_DIVE_DEG * DEG_TO_RAD)
 
-
     def _drag_limits(self) -> tuple[float, float]:
         """(range (m), altitude (m)) down to which the run lasts."""
         return self.DRAG_MIN_RANGE_M, self.DRAG_MIN_ALTITUDE_M
@@ -953,14 +956,10 @@ class CloseThreatAcePilot(DeepDragAcePilot):
     #: Once the opponent is known for no expert, it is a threat only inside this range (m).
     KNOWN_THREAT_RANGE_M = 2000.0
 
-    def threatened(self, view: SeatView) -> bool:
-        if not self._known_at_decision:
-            return super().threatened(view)
-        p = self.config.pursuit
-        g, tg = view.geometry, view.target_geometry
-        return (g.range_m < self.KNOWN_THREAT_RANGE_M
-                and tg.ata_rad < p.threat_ata_deg * DEG_TO_RAD
-                and g.gun_angle_rad > 0.5 * math.pi)
+    def _threat_range_m(self) -> float:
+        if self._known_at_decision:
+            return self.KNOWN_THREAT_RANGE_M
+        return super()._threat_range_m()
 
 
 class EarlyTellAcePilot(CloseThreatAcePilot):
