@@ -35,6 +35,7 @@ OPPONENTS: dict[str, Callable[[], Opponent] | str] = {
     "ace_deep": "flightcombat.autopilot.maneuvers:DeepDragAcePilot",
     "ace_close": "flightcombat.autopilot.maneuvers:CloseThreatAcePilot",
     "ace_early": "flightcombat.autopilot.maneuvers:EarlyTellAcePilot",
+    "ace_pull": "flightcombat.autopilot.maneuvers:SustainedPullAcePilot",
     # PID-flown versions of the two scripted pilots above (tighter holds; a 4 g turn).
     "ap_straight": "flightcombat.autopilot.maneuvers:StraightPilot",
     "ap_level_turn": "flightcombat.autopilot.maneuvers:LevelTurnPilot",

@@ -57,6 +57,10 @@ names (``flightcombat.envs.OPPONENTS``) in backticks; the win rates are the expe
 |                 | a fight's first 20 s                         | weights 319 of 400      |
 |                 | (:class:`EarlyTellAcePilot`)                 | (blocks 3-6; `ace_close`|
 |                 |                                              | 319)                    |
+| `ace_pull`      | `ace_early`, also telling a target held past | under the main job's    |
+|                 | 7.5 g for 2.5 s within 5 s                   | weights 319 of 400      |
+|                 | (:class:`SustainedPullAcePilot`)             | (blocks 3-6; `ace_early`|
+|                 |                                              | 319)                    |
 
 Figures: offensive and neutral starts (alternating), 120 s, 40-100 episodes each; against
 the env's scripted ``straight`` and ``level_turn`` (2 g) it kills 98 % and 100 %.
@@ -891,7 +895,9 @@ class DeepDragAcePilot(LowAcePilot):
     roll tell) before a decision, that decision's run from a threat lasts down to
     ``KNOWN_DRAG_MIN_ALTITUDE_M`` and in to ``KNOWN_DRAG_MIN_RANGE_M`` (``ace_drag``'s run:
     1,500 m and 1,200 m, the gun's range). Before that, and against the expert, whom the
-    tells never take for the clone, it is ``ace_low``.
+    tells did not take for the clone on blocks 0-10 (its fights came out the same; in 8 of
+    1,000 recorded fights of blocks 11-20 it pulled to 8.80-8.94 g and set the switch), it
+    is ``ace_low``.
 
     Why: the clone breaks itself chasing us. In the last 10 s of its over-g's it is behind
     us in 53 % of the decisions, at ~300 m/s CAS: the run builds its speed, and it
@@ -947,9 +953,9 @@ class CloseThreatAcePilot(DeepDragAcePilot):
     Measured under the main job's tactics weights, 100 fights of 180 s a block, against the
     clone: 355 of 400 on blocks 3-6 (chosen there), 360 on blocks 7-10 (``ace_deep`` 343) and
     352 on blocks 11-14 (329): 1,067 of 1,200 (88.9 %) where 1,006; against the expert, whom
-    the tells never take for the clone, 319 of 400 on blocks 3-6 and 330 on blocks 7-10, the
-    same fights as ``ace_deep``'s (docs/f16_td3_log.md, "Pursuing a known clone inside
-    3 km").
+    the tells did not take for the clone on these blocks, 319 of 400 on blocks 3-6 and 330
+    on blocks 7-10, the same fights as ``ace_deep``'s (docs/f16_td3_log.md, "Pursuing a
+    known clone inside 3 km").
     """
 
     name = "ace_close"
@@ -996,6 +1002,62 @@ class EarlyTellAcePilot(CloseThreatAcePilot):
         return super()._roll_jerk_threshold_rps(time_s)
 
 
+class SustainedPullAcePilot(EarlyTellAcePilot):
+    """``ace_early``, with a third tell: a target held past ``SUSTAINED_PULL_G`` (7.5 g) for
+    ``SUSTAINED_PULL_S`` (2.5 s, not necessarily at once) within the last
+    ``SUSTAINED_PULL_WINDOW_S`` (5 s) sets the over-stress switch, as a pull past
+    ``OVERSTRESS_SEEN_G`` or the roll tell does. It counts from the decision it is seen on.
+
+    Why: the expert's pull is its g limit, 7 g, and its loops overshoot that only for moments;
+    the shipped clone holds its stick aft and sits past 7.5 g for seconds without ever passing
+    8.8 g or jerking its roll. With the clone known from the first second (a scratch oracle)
+    ``ace_early``'s rules won 97 of the standard block's 100 fights where it wins 87; 7 of its
+    13 lost or drawn fights there had the clone known after 100 s or never. In recordings of
+    1,000 expert fights (blocks 11-20) no window held 2.5 s past 7.5 g; in 400 clone fights
+    (blocks 11-14), the clone was known within 60 s in 331 of them where 306 without this tell.
+
+    Measured under the main job's tactics weights, 100 fights of 180 s a block, against the
+    clone: 363 of 400 on blocks 3-6 (``ace_early`` 362), 362 on 7-10 (363) and 369 on 11-14
+    (362): 1,094 of 1,200 (91.2 %) where 1,087; against the expert the same fights as
+    ``ace_early``'s on blocks 0-10 (docs/f16_td3_log.md, "A held pull tells the clone").
+    """
+
+    name = "ace_pull"
+    #: A target past this load factor ...
+    SUSTAINED_PULL_G = 7.5
+    #: ... for this long in all ...
+    SUSTAINED_PULL_S = 2.5
+    #: ... within this long is no expert: the clone rules from then on.
+    SUSTAINED_PULL_WINDOW_S = 5.0
+    #: Tolerance on the sums of decision steps (floating point).
+    _PULL_TOLERANCE_S = 1e-6
+
+    def __init__(self, config: AutopilotConfig | None = None, dt_s: float | None = None) -> None:
+        super().__init__(config, dt_s)
+        #: The decision times (s) in the window at which the target was past the pull.
+        self._pulled_at_s: list[float] = []
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self._pulled_at_s = []
+
+    def _sustained_pull_seen(self, time_s: float, load_factor_g: float) -> bool:
+        """Whether the target has been past the pull for the tell's time within the window,
+        this decision included (each decision counts one decision step)."""
+        pulled = self._pulled_at_s
+        if load_factor_g > self.SUSTAINED_PULL_G:
+            pulled.append(time_s)
+        window_s = self.SUSTAINED_PULL_WINDOW_S - self._PULL_TOLERANCE_S
+        while pulled and time_s - pulled[0] > window_s:
+            pulled.pop(0)
+        return len(pulled) * self.autopilot.dt_s >= self.SUSTAINED_PULL_S - self._PULL_TOLERANCE_S
+
+    def _expert_aim(self, view: SeatView) -> tuple[str, Aim]:
+        if self._sustained_pull_seen(view.time_s, view.target.load_factor_g):
+            self._overstress_seen = True
+        return super()._expert_aim(view)
+
+
 #: The maneuver library by opponent name (``flightcombat.envs.OPPONENTS`` registers them).
 MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ap_straight": StraightPilot,
@@ -1013,6 +1075,7 @@ MANEUVERS: dict[str, type[AutopilotPilot]] = {
     "ace_deep": DeepDragAcePilot,
     "ace_close": CloseThreatAcePilot,
     "ace_early": EarlyTellAcePilot,
+    "ace_pull": SustainedPullAcePilot,
 }
 
 __all__ = [
@@ -1031,6 +1094,7 @@ __all__ = [
     "DeepDragAcePilot",
     "CloseThreatAcePilot",
     "EarlyTellAcePilot",
+    "SustainedPullAcePilot",
     "PursuitExpert",
     "SplitSAcePilot",
     "StraightPilot",

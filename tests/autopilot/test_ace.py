@@ -21,6 +21,7 @@ from flightcombat.autopilot.maneuvers import (
     LowAcePilot,
     PursuitExpert,
     SplitSAcePilot,
+    SustainedPullAcePilot,
 )
 from flightcombat.envs import make_opponent
 from flightcombat.jsbsim_env.engagement import DogfightConfig, Engagement
@@ -465,6 +466,72 @@ def test_ace_early_takes_a_smaller_roll_jerk_in_the_first_20_s():
     assert not seen(EarlyTellAcePilot, 0.45, 1.0)
     assert not seen(CloseThreatAcePilot, 0.5, 1.0)
     assert isinstance(make_opponent("ace_early"), EarlyTellAcePilot)
+
+
+@pytest.mark.parametrize("decision_rate_hz", [10.0, 20.0])
+def test_ace_pull_takes_a_held_pull_for_the_switch(decision_rate_hz):
+    """A target past 7.5 g for 2.5 s of the last 5 s sets ``ace_pull``'s switch on the
+    decision that completes it, at any decision rate; 2.4 s does not, nor 7.4 g held for
+    the whole window, nor 8 g every other 2.5 s; until it is set the aim is ``ace_early``'s."""
+    eng = Engagement(DogfightConfig(decision_rate_hz=decision_rate_hz))
+    eng.reset(np.random.default_rng(10_000), kind="offensive")
+    level = _at_altitudes(eng.views[0], 5_000.0, 5_000.0)
+    dt, t0 = 1.0 / decision_rate_hz, level.time_s
+    pull_g = SustainedPullAcePilot.SUSTAINED_PULL_G
+
+    def first_seen_s(loads_g):
+        """The fight time at which the switch went on (None: never), and whether the aim
+        matched ``ace_early``'s on every decision before it."""
+        pull, early = _prepared(level, lambda: SustainedPullAcePilot(dt_s=dt),
+                                lambda: EarlyTellAcePilot(dt_s=dt))
+        for k, g in enumerate(loads_g):
+            view = _rolling(level, 0.0, load_factor_g=g, time_s=t0 + dt * k)
+            aim = pull._expert_aim(view)
+            if pull._overstress_seen:
+                return dt * k
+            assert aim == early._expert_aim(view)
+        return None
+
+    steps = round(SustainedPullAcePilot.SUSTAINED_PULL_S / dt)
+    assert first_seen_s([pull_g + 0.5] * (steps - 1) + [1.0] * steps) is None
+    assert first_seen_s([pull_g + 0.5] * steps) == pytest.approx(dt * (steps - 1))
+    assert first_seen_s([pull_g - 0.1] * 4 * steps) is None
+    # 2.5 s of pull in 2.5 s bursts 2.5 s apart: never 2.5 s within 5 s ...
+    bursts = ([pull_g + 0.5] * (steps - 1) + [1.0] * (steps + 1)) * 3
+    assert first_seen_s(bursts) is None
+    # ... and every other decision past it: 2.5 s within 5 s on the decision that makes it.
+    assert first_seen_s([pull_g + 0.5, 1.0] * 2 * steps) == pytest.approx(dt * (2 * steps - 2))
+    assert isinstance(make_opponent("ace_pull"), SustainedPullAcePilot)
+
+
+def _longest_target_pull_s(red, seed: int, start: str, duration_s: float) -> float:
+    """The most time within any 5 s that ``red`` spent past ``ace_pull``'s 7.5 g, seen by an
+    ``ace_low`` blue in one fight (10 Hz decisions)."""
+    pulled, longest = [], [0.0]
+    p = SustainedPullAcePilot
+
+    def on_step(e):
+        view = e.views[0]
+        if view.target.load_factor_g > p.SUSTAINED_PULL_G:
+            pulled.append(view.time_s)
+        while pulled and view.time_s - pulled[0] > p.SUSTAINED_PULL_WINDOW_S - 1e-6:
+            pulled.pop(0)
+        longest[0] = max(longest[0], 0.1 * len(pulled))
+
+    fly_engagement(LowAcePilot(), red, DogfightConfig(max_duration_s=duration_s), seed=seed,
+                   start=start, on_step=on_step)
+    return longest[0]
+
+
+def test_ace_pull_tells_the_clone_from_the_expert():
+    """Flown for real: the expert holds its 7 g, and never spends 2.5 s of 5 past 7.5 g in
+    these fights; the shipped clone holds its stick aft past it in some of them."""
+    expert = [_longest_target_pull_s(PursuitExpert(), 10_000 + i, STARTS[i % 4], 60.0)
+              for i in range(FIGHTS)]
+    assert max(expert) < SustainedPullAcePilot.SUSTAINED_PULL_S, expert
+    clone = [_longest_target_pull_s(make_opponent(f"policy:{CLONE}"), 10_000 + i,
+                                    STARTS[i % 4], 60.0) for i in range(FIGHTS)]
+    assert max(clone) >= SustainedPullAcePilot.SUSTAINED_PULL_S, clone
 
 
 def _max_target_roll_jerk_rps(red, seed: int, start: str, duration_s: float) -> float:
