@@ -1,11 +1,12 @@
 """``flightcombat demo``: the README's main job, one command that shows the stack at work.
 
-The shipped TD3 agent (``models/td3_f16_tactics_early.pt``: TD3 choosing the ace's
+The shipped TD3 agent (``models/td3_f16_tactics_pull.pt``: TD3 choosing the ace's
 tactics, the best TD3-made pilot of the project, flown without the envelope protection it
-trained behind, on the ``ace_early`` base, which fights low and dives away from a threat
-once the opponent is seen over-stressing or jerking its roll, and runs from a threat
-beyond gun range while the opponent may be no expert, lower and closer once it is known
-for none, and then takes it for a threat only inside 2 km; the weights of
+trained behind, on the ``ace_pull`` base, which fights low and dives away from a threat
+once the opponent is seen over-stressing, jerking its roll or holding a pull past 7.5 g,
+and runs from a threat beyond gun range while the opponent may be no expert, lower and
+closer once it is known for none, and then takes it for a threat only inside 2 km; the
+weights of
 ``models/td3_f16_tactics_unprotected.pt``; blue)
 fights the shipped behavioural clone of the autopilot (``models/bc_opponent.pt``, red) in
 a JSBSim F-16 1v1. The command prints a timeline of the fight and its outcome and writes a
@@ -27,7 +28,7 @@ from typing import Any
 #: The repository's models/ (the defaults name shipped files, wherever the command runs).
 MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
 #: The engagement the demo flies: blue pilot, red pilot, start geometry, seed.
-DEMO_BLUE = f"policy:{MODELS_DIR / 'td3_f16_tactics_early.pt'}"
+DEMO_BLUE = f"policy:{MODELS_DIR / 'td3_f16_tactics_pull.pt'}"
 DEMO_RED = f"policy:{MODELS_DIR / 'bc_opponent.pt'}"
 DEMO_START = "offensive"
 DEMO_SEED = 1
@@ -45,7 +46,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("demo", help="the main job: fly a demo engagement, print and"
                               " replay it")
     p.add_argument("--blue", default=DEMO_BLUE, help="blue pilot (default: the shipped TD3"
-                   " agent, policy:models/td3_f16_tactics_early.pt)")
+                   " agent, policy:models/td3_f16_tactics_pull.pt)")
     p.add_argument("--red", default=DEMO_RED, help="red pilot (default: the shipped clone,"
                    " policy:models/bc_opponent.pt)")
     p.add_argument("--seed", type=int, default=DEMO_SEED, help=f"start seed (default {DEMO_SEED})")

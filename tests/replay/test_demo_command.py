@@ -9,13 +9,13 @@ from flightcombat.commands import demo
 
 
 def test_the_shipped_agent_flies_the_shipped_clone_and_the_replay_reads_back(tmp_path, capsys):
-    assert demo.DEMO_BLUE.endswith("td3_f16_tactics_early.pt")
+    assert demo.DEMO_BLUE.endswith("td3_f16_tactics_pull.pt")
     assert demo.DEMO_RED.endswith("bc_opponent.pt")
     rc = main(["demo", "--duration", "8", "--out", str(tmp_path), "--quiet"])
     assert rc == 0
     out = capsys.readouterr().out
     # The shipped agent chooses the ace's tactics; the ace flies its own protections.
-    assert ("blue policy:td3_f16_tactics_early.pt (choosing the ace_early pilot's tactics) vs"
+    assert ("blue policy:td3_f16_tactics_pull.pt (choosing the ace_pull pilot's tactics) vs"
             " red policy:bc_opponent.pt" in out)
     assert "after 8.0 s" in out or "wins" in out
     rrd, acmi = tmp_path / "demo.rrd", tmp_path / "demo.acmi"

@@ -20,7 +20,8 @@ CARDS = ["td3_f16.json", "td3_f16_gunnery.json", "td3_f16_residual.json", "td3_f
          "td3_f16_tactics_downhill.json", "td3_f16_tactics_adaptive.json",
          "td3_f16_tactics_split_s.json", "td3_f16_tactics_drag.json",
          "td3_f16_tactics_low.json", "td3_f16_tactics_deep.json",
-         "td3_f16_tactics_close.json", "td3_f16_tactics_early.json"]
+         "td3_f16_tactics_close.json", "td3_f16_tactics_early.json",
+         "td3_f16_tactics_pull.json"]
 
 
 @pytest.mark.parametrize("card_name", CARDS)
