@@ -480,8 +480,8 @@ def test_ace_pull_takes_a_held_pull_for_the_switch(decision_rate_hz):
     pull_g = SustainedPullAcePilot.SUSTAINED_PULL_G
 
     def first_seen_s(loads_g):
-        """The fight time at which the switch went on (None: never), and whether the aim
-        matched ``ace_early``'s on every decision before it."""
+        """The fight time at which the switch went on (None: never); on every decision
+        before it the aim is checked to be ``ace_early``'s."""
         pull, early = _prepared(level, lambda: SustainedPullAcePilot(dt_s=dt),
                                 lambda: EarlyTellAcePilot(dt_s=dt))
         for k, g in enumerate(loads_g):
